@@ -1,0 +1,138 @@
+"""Jitted entry points shared by the Gymnasium faces (single and vector envs).
+
+Each call moves one flat float32 array each way: a jitted call with many small pytree
+leaves costs several times more in dispatch than the simulation itself. The layout:
+
+``state``: pos(2) heading(1) goal(2) d0(1) mover_phase(M) time(1) steps(1) prev_action(2)
+
+``output`` of a step: key(K, 16-bit halves as floats) state(S) obs(44) reward terminated truncated
+outcome goal_distance goal_angle initial_goal_distance min_obstacle_dist v omega
+components(4).
+
+Keys use JAX's ``rbg`` PRNG: with ``threefry`` a single jitted step from Python took
+~5x longer on the 2-core machines (its rolled rounds loop), see docs/BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from morlnav.sim import core
+from morlnav.sim.params import EnvParams
+
+PRNG_IMPL = "unsafe_rbg"
+INFO_FIELDS = ("outcome", "goal_distance", "goal_angle", "initial_goal_distance",
+               "min_obstacle_dist", "linear_velocity", "angular_velocity")
+
+
+def key_size() -> int:
+    """Length of the float32 key encoding."""
+    return 2 * int(jax.random.key_data(jax.random.key(0, impl=PRNG_IMPL)).shape[-1])
+
+
+def state_size(n_movers: int) -> int:
+    return 10 + n_movers
+
+
+def flatten_state(state: core.EnvState):
+    return jnp.concatenate([
+        state.pos, state.heading[None], state.goal, state.initial_goal_distance[None],
+        state.mover_phase, state.time[None], state.steps.astype(jnp.float32)[None],
+        state.prev_action,
+    ]).astype(jnp.float32)
+
+
+def unflatten_state(flat, n_movers: int) -> core.EnvState:
+    m = n_movers
+    return core.EnvState(
+        pos=flat[0:2], heading=flat[2], goal=flat[3:5], initial_goal_distance=flat[5],
+        mover_phase=flat[6:6 + m], time=flat[6 + m], steps=flat[7 + m].astype(jnp.int32),
+        prev_action=flat[8 + m:10 + m],
+    )
+
+
+def _bits(key):
+    # Key words as exact float32 halves (16 bits each): a bit-cast could meet NaN patterns.
+    data = jax.random.key_data(key)
+    return jnp.concatenate([data & 0xFFFF, data >> 16]).astype(jnp.float32)
+
+
+def _pack(key, state, obs, reward, terminated, truncated, info):
+    scalars = jnp.stack([reward, terminated.astype(jnp.float32), truncated.astype(jnp.float32)]
+                        + [jnp.asarray(info[k], jnp.float32) for k in INFO_FIELDS])
+    return jnp.concatenate([_bits(key), flatten_state(state), obs, scalars,
+                            info["reward_components"]])
+
+
+def _unkey(key_bits):
+    words = key_bits.astype(jnp.uint32)
+    n = words.shape[0] // 2
+    return jax.random.wrap_key_data(words[:n] | (words[n:] << 16), impl=PRNG_IMPL)
+
+
+def key_bits_from_seed(seed: int) -> np.ndarray:
+    """The float32 key encoding used by the flat calls, for an integer seed."""
+    data = np.asarray(jax.random.key_data(jax.random.key(int(seed), impl=PRNG_IMPL)))
+    return np.concatenate([data & 0xFFFF, data >> 16]).astype(np.float32)
+
+
+def _reset_flat(params: EnvParams, key_bits):
+    key, sub = jax.random.split(_unkey(key_bits))
+    obs, state = core.reset(sub, params)
+    info = core.reset_info(params, state)
+    zero = jnp.array(False)
+    return _pack(key, state, obs, jnp.float32(0.0), zero, zero, info)
+
+
+def _step_flat(params: EnvParams, key_bits, flat_state, action):
+    key, sub = jax.random.split(_unkey(key_bits))
+    state = unflatten_state(flat_state, params.n_movers)
+    obs, new_state, reward, terminated, truncated, info = core.step(sub, state, action, params)
+    return _pack(key, new_state, obs, reward, terminated, truncated, info)
+
+
+def _observe_flat(params: EnvParams, key_bits, flat_state):
+    """Observation and info of an explicitly built state (reset with options)."""
+    key, sub = jax.random.split(_unkey(key_bits))
+    state = unflatten_state(flat_state, params.n_movers)
+    obs = core.observation(sub, params, state)
+    info = core.reset_info(params, state)
+    zero = jnp.array(False)
+    return _pack(key, state, obs, jnp.float32(0.0), zero, zero, info)
+
+
+reset_flat = jax.jit(_reset_flat)
+step_flat = jax.jit(_step_flat)
+observe_flat = jax.jit(_observe_flat)
+
+
+def _vector_step_flat(params: EnvParams, key_bits, flat_states, actions, needs_reset):
+    """Batched step with Gymnasium's next-step autoreset: envs flagged in ``needs_reset``
+    are reset (their action ignored, reward 0, not done) instead of stepped."""
+    stepped = jax.vmap(_step_flat, in_axes=(None, 0, 0, 0))(params, key_bits, flat_states, actions)
+    fresh = jax.vmap(_reset_flat, in_axes=(None, 0))(params, key_bits)
+    return jnp.where(needs_reset[:, None], fresh, stepped)
+
+
+vector_reset_flat = jax.jit(jax.vmap(_reset_flat, in_axes=(None, 0)))
+vector_step_flat = jax.jit(_vector_step_flat)
+
+
+class Layout:
+    """Slices of the flat output for a given number of movers."""
+
+    def __init__(self, n_movers: int):
+        k = key_size()
+        s = state_size(n_movers)
+        self.key = slice(0, k)
+        self.state = slice(k, k + s)
+        o = k + s
+        self.obs = slice(o, o + core.OBS_SIZE)
+        o += core.OBS_SIZE
+        self.reward, self.terminated, self.truncated = o, o + 1, o + 2
+        self.info = {name: o + 3 + i for i, name in enumerate(INFO_FIELDS)}
+        o += 3 + len(INFO_FIELDS)
+        self.components = slice(o, o + 4)
+        self.size = o + 4

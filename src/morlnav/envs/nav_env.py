@@ -1,0 +1,267 @@
+"""Gymnasium and MO-Gymnasium faces of the simulator.
+
+``NavEnv`` is a ``gymnasium.Env``: continuous actions ``Box(-1, 1, (2,))`` (clipped to
+the box; ``v = (a0 + 1) / 2 * 0.22`` m/s, ``omega = a1 * 2.0`` rad/s) or, with
+``discrete=True``, ``Discrete(5)`` (the reference project's five actions). ``MONavEnv`` is
+the same world with the 4-component vector reward as a NumPy array and a
+``reward_space``, following MO-Gymnasium.
+
+Every step's ``info`` has: ``outcome`` (``"NONE"``, ``"SUCCESS"``, ``"COLLISION_WALL"``,
+``"COLLISION_OBSTACLE"``, ``"TIMEOUT"``), ``is_success``, ``goal_distance``,
+``goal_angle`` (rad, robot frame), ``initial_goal_distance``, ``min_obstacle_dist`` (m,
+exact clearance), ``linear_velocity`` and ``angular_velocity`` (the commanded v and omega
+of the step) and ``reward_components`` (the vector reward, float32 ``(4,)``).
+
+Seeding: ``reset(seed=s)`` starts the environment's key chain from ``s``; a later
+``reset()`` continues that chain, so one seed fixes a whole sequence of episodes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from morlnav.envs import jitted
+from morlnav.render.frame import draw_frame
+from morlnav.sim import core
+from morlnav.sim.outcomes import OUTCOME_NAMES
+from morlnav.sim.params import make_params
+from morlnav.sim.rewards import COMPONENT_NAMES, reward_bounds
+from morlnav.sim.stage import Stage
+
+N_DISCRETE = int(core.DISCRETE_ACTIONS.shape[0])
+DISCRETE_ACTIONS = np.asarray(core.DISCRETE_ACTIONS)
+
+
+def observation_space() -> gym.spaces.Box:
+    """44 float32 values: 40 beams and the goal distance in [0, 1], the goal angle and the
+    previous action in [-1, 1]."""
+    low = np.concatenate([np.zeros(41), -np.ones(3)]).astype(np.float32)
+    high = np.ones(core.OBS_SIZE, np.float32)
+    return gym.spaces.Box(low, high, dtype=np.float32)
+
+
+def action_space(discrete: bool) -> gym.spaces.Space:
+    if discrete:
+        return gym.spaces.Discrete(N_DISCRETE)
+    return gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+
+def to_normalised_action(action, discrete: bool) -> np.ndarray:
+    """Validate a user action and return the normalised continuous action (float32 (2,)).
+
+    Continuous actions outside [-1, 1] are clipped; NaN raises ``ValueError``; a discrete
+    action must be an integer in [0, 5).
+    """
+    if discrete:
+        arr = np.asarray(action)
+        if arr.shape != () or not np.issubdtype(arr.dtype, np.integer) or not 0 <= int(arr) < N_DISCRETE:
+            raise ValueError(
+                f"discrete action must be an integer in [0, {N_DISCRETE}), got {action!r}"
+            )
+        return DISCRETE_ACTIONS[int(arr)]
+    arr = np.asarray(action, dtype=np.float32)
+    if arr.shape != (2,):
+        raise ValueError(f"continuous action must have shape (2,) (a0, a1 in [-1, 1]), got shape {arr.shape}")
+    if np.isnan(arr).any():
+        raise ValueError(f"action contains NaN: {action!r}; actions must be numbers in [-1, 1]")
+    return np.clip(arr, -1.0, 1.0)
+
+
+class NavEnv(gym.Env):
+    """TurtleBot3 navigation with a 40-beam LiDAR, as a Gymnasium environment.
+
+    Args:
+        stage: shipped stage name (``"A"``, ``"B"``, ``"empty"``, ...) or a stage file path.
+        discrete: use the 5 discrete actions instead of the continuous box.
+        reward: ``"paper"`` (default) or ``"reference"``.
+        lidar_noise: Gaussian range noise in metres (0 for deterministic tests).
+        dt: control step in simulated seconds.
+        timeout: episode limit in simulated seconds (``truncated`` when reached).
+        random_mover_phase: random start point on each mover's loop per episode.
+        render_mode: ``"rgb_array"`` or ``"human"``.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(self, stage: str | Path | Stage = "B", *, discrete: bool = False,
+                 reward: str = "paper", lidar_noise: float = 0.01, dt: float = 0.1,
+                 timeout: float = 50.0, random_mover_phase: bool = True,
+                 render_mode: str | None = None):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; "
+                             f"got {render_mode!r}")
+        self._kwargs = dict(stage=stage, discrete=discrete, reward=reward, lidar_noise=lidar_noise,
+                            dt=dt, timeout=timeout, random_mover_phase=random_mover_phase,
+                            render_mode=render_mode)
+        self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout,
+                                  lidar_noise=lidar_noise, random_mover_phase=random_mover_phase)
+        self.discrete = bool(discrete)
+        self.render_mode = render_mode
+        self.observation_space = observation_space()
+        self.action_space = action_space(self.discrete)
+        self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / dt))))
+        self._layout = jitted.Layout(self.params.n_movers)
+        self._key_bits: np.ndarray | None = None
+        self._flat_state: np.ndarray | None = None
+        self._last_obs: np.ndarray | None = None
+        self._window = None
+        self._clock = None
+        self._trail: list[tuple[float, float]] = []
+
+    # ------------------------------------------------------------------ Gymnasium API
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options`` may fix ``start`` (x, y), ``goal`` (x, y),
+        ``heading`` (rad) and ``mover_phase`` (seconds, one per mover)."""
+        super().reset(seed=seed)
+        if seed is not None:
+            self._key_bits = jitted.key_bits_from_seed(seed)
+        elif self._key_bits is None:
+            self._key_bits = jitted.key_bits_from_seed(int(self.np_random.integers(2**31 - 1)))
+        out = np.asarray(jitted.reset_flat(self.params, self._key_bits))
+        if options:
+            out = self._reset_with_options(out, options)
+        obs, _, _, _, info = self._unpack(out)
+        self._trail = [(float(self._flat_state[0]), float(self._flat_state[1]))]
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        if self._flat_state is None:
+            raise RuntimeError("call reset() before step()")
+        a = to_normalised_action(action, self.discrete)
+        out = np.asarray(jitted.step_flat(self.params, self._key_bits, self._flat_state, a))
+        obs, reward, terminated, truncated, info = self._unpack(out)
+        if self.render_mode is not None:
+            self._trail.append((float(self._flat_state[0]), float(self._flat_state[1])))
+            if self.render_mode == "human":
+                self.render()
+        return obs, reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' "
+                            "or 'human' to the constructor")
+            return None
+        frame = self.frame()
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def close(self):
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            pygame.quit()
+            self._window = None
+
+    # ------------------------------------------------------------------ helpers
+
+    def state_dict(self) -> dict:
+        """The current simulator state as NumPy values (pose, goal, time, movers...)."""
+        if self._flat_state is None:
+            raise RuntimeError("call reset() first")
+        f = self._flat_state
+        m = self.params.n_movers
+        return {
+            "pos": f[0:2].copy(), "heading": float(f[2]), "goal": f[3:5].copy(),
+            "initial_goal_distance": float(f[5]), "mover_phase": f[6:6 + m].copy(),
+            "time": float(f[6 + m]), "steps": int(f[7 + m]), "prev_action": f[8 + m:10 + m].copy(),
+        }
+
+    def mover_positions(self) -> np.ndarray:
+        """Mover centres (M, 2) at the current simulated time."""
+        s = self.state_dict()
+        return np.asarray(core.mover_positions(self.params, s["mover_phase"], np.float32(s["time"])))
+
+    def frame(self, size: int = 480) -> np.ndarray:
+        """A top-down RGB frame of the current state."""
+        s = self.state_dict()
+        ranges = None if self._last_obs is None else self._last_obs[:self.params.n_beams] * self.params.lidar_max
+        return draw_frame(self.params.arena_half_width, np.asarray(self.params.boxes),
+                          self.mover_positions(), np.asarray(self.params.mover_radius),
+                          s["pos"], s["heading"], s["goal"], ranges,
+                          goal_threshold=self.params.goal_threshold, size=size, trail=self._trail)
+
+    def _reset_with_options(self, out, options):
+        allowed = {"start", "goal", "heading", "mover_phase"}
+        unknown = sorted(set(options) - allowed)
+        if unknown:
+            raise ValueError(f"unknown reset option {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
+        s = jitted.unflatten_state(out[self._layout.state], self.params.n_movers)
+        pos = options.get("start", s.pos)
+        goal = options.get("goal", s.goal)
+        heading = options.get("heading", s.heading)
+        phase = options.get("mover_phase", s.mover_phase)
+        if np.shape(phase) != (self.params.n_movers,):
+            raise ValueError(f"mover_phase must have one value per mover ({self.params.n_movers})")
+        state = core.state_at(self.params, pos, float(heading), goal, mover_phase=phase)
+        flat = np.asarray(jitted.flatten_state(state))
+        return np.asarray(jitted.observe_flat(self.params, out[self._layout.key], flat))
+
+    def _unpack(self, out: np.ndarray):
+        lay = self._layout
+        self._key_bits = out[lay.key]
+        self._flat_state = out[lay.state]
+        obs = out[lay.obs].copy()
+        self._last_obs = obs
+        outcome = OUTCOME_NAMES[int(out[lay.info["outcome"]])]
+        info = {
+            "outcome": outcome,
+            "is_success": outcome == "SUCCESS",
+            **{k: float(out[i]) for k, i in lay.info.items() if k != "outcome"},
+            "reward_components": out[lay.components].copy(),
+        }
+        return obs, self._reward(out), bool(out[lay.terminated]), bool(out[lay.truncated]), info
+
+    def _reward(self, out):
+        return float(out[self._layout.reward])
+
+    def _show(self, frame):
+        import pygame
+
+        if self._window is None:
+            pygame.init()
+            pygame.display.init()
+            self._window = pygame.display.set_mode(frame.shape[1::-1])
+            pygame.display.set_caption(f"morlnav stage {self.params.stage_name}")
+            self._clock = pygame.time.Clock()
+        surf = pygame.surfarray.make_surface(np.transpose(frame, (1, 0, 2)))
+        self._window.blit(surf, (0, 0))
+        pygame.event.pump()
+        pygame.display.flip()
+        self._clock.tick(self.metadata["render_fps"])
+
+    # Pickling: jitted functions and windows stay behind; the episode state travels.
+    def __getstate__(self):
+        return {"kwargs": self._kwargs, "key_bits": self._key_bits, "flat_state": self._flat_state,
+                "last_obs": self._last_obs, "np_random": self._np_random, "trail": self._trail}
+
+    def __setstate__(self, d):
+        self.__init__(**d["kwargs"])
+        self._key_bits, self._flat_state = d["key_bits"], d["flat_state"]
+        self._last_obs, self._np_random, self._trail = d["last_obs"], d["np_random"], d["trail"]
+
+
+class MONavEnv(NavEnv):
+    """The multi-objective face: ``step`` returns the vector reward
+    (goal, safety, speed, smoothness) as a float32 NumPy array, in raw units; its plain
+    sum is the scalar reward of :class:`NavEnv`. ``reward_space`` bounds it."""
+
+    def __init__(self, stage: str | Path | Stage = "B", **kwargs):
+        super().__init__(stage, **kwargs)
+        low, high = reward_bounds(self.params.reward_variant, self.params.v_max, self.params.w_max)
+        self.reward_space = gym.spaces.Box(np.array(low, np.float32), np.array(high, np.float32),
+                                           dtype=np.float32)
+        self.reward_dim = len(COMPONENT_NAMES)
+        self.reward_names = COMPONENT_NAMES
+
+    def _reward(self, out):
+        return out[self._layout.components].copy()
+

@@ -1,0 +1,285 @@
+"""The simulator: pure ``reset`` and ``step`` functions, ``jit``- and ``vmap``-able.
+
+``reset(key, params) -> (obs, state)`` and
+``step(key, state, action, params) -> (obs, state, reward, terminated, truncated, info)``
+follow gymnax. ``action`` is the normalised continuous action ``a in [-1, 1]^2``
+(``v = (a0 + 1) / 2 * v_max``, ``omega = a1 * w_max``); values outside are clipped and NaN
+is read as 0 (the Gymnasium layer rejects NaN before it gets here). ``reward`` is the
+scalar reward of ``params.reward_variant``; ``info["reward_components"]`` is the vector.
+
+The robot integrates the unicycle exactly over the step. Collisions are checked at
+``params.n_substeps`` points along the arc (each at most 5 cm apart), and the robot stops
+at the first point whose clearance is below the threshold, so it never tunnels through a
+wall, a box or a mover, whatever ``dt``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from morlnav.sim import geometry as geo
+from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, NONE, SUCCESS, TIMEOUT
+from morlnav.sim.params import EnvParams
+from morlnav.sim.rewards import reward_terms, reward_vector, scalar_reward
+
+OBS_SIZE = 44
+# Normalised action of a robot at rest (v = 0, omega = 0): the "previous action" at reset.
+REST_ACTION = (-1.0, 0.0)
+# Discrete actions (DQN), in normalised units (a0, a1).
+DISCRETE_ACTIONS = jnp.array(
+    [[0.3, -1.0], [0.3, -0.5], [1.0, 0.0], [0.3, 0.5], [0.3, 1.0]], dtype=jnp.float32
+)
+_START_CANDIDATES = 16
+
+
+class EnvState(NamedTuple):
+    pos: jax.Array  # (2,) robot centre, m
+    heading: jax.Array  # () rad
+    goal: jax.Array  # (2,)
+    initial_goal_distance: jax.Array  # ()
+    mover_phase: jax.Array  # (M,) s, each mover's clock offset
+    time: jax.Array  # () simulated seconds since reset
+    steps: jax.Array  # () int32
+    prev_action: jax.Array  # (2,) normalised
+
+
+# ----------------------------------------------------------------------------- world
+
+
+def mover_positions(params: EnvParams, mover_phase, time):
+    """Mover centres ``(M, 2)`` at simulated time ``time``, linear between keyframes."""
+    if params.n_movers == 0:
+        return jnp.zeros((0, 2), jnp.float32)
+    tau = jnp.mod(mover_phase + time, params.mover_period)[:, None]  # (M, 1)
+    times, xy = params.mover_times, params.mover_xy
+    # Segment index by counting passed keyframes (no searchsorted loop: cheaper on CPU).
+    idx = jnp.clip(jnp.sum(times <= tau, axis=1) - 1, 0, times.shape[1] - 2)[:, None]
+    t0 = jnp.take_along_axis(times, idx, axis=1)
+    t1 = jnp.take_along_axis(times, idx + 1, axis=1)
+    p0 = jnp.take_along_axis(xy, idx[..., None], axis=1)[:, 0]
+    p1 = jnp.take_along_axis(xy, idx[..., None] + 1, axis=1)[:, 0]
+    frac = jnp.clip((tau - t0) / (t1 - t0), 0.0, 1.0)
+    return p0 + frac * (p1 - p0)
+
+
+def static_clearance(params: EnvParams, point):
+    """Clearance from a point to the walls and static boxes (the "wall" class)."""
+    return jnp.minimum(geo.clearance_arena(point, params.arena_half_width),
+                       geo.clearance_boxes(point, params.boxes))
+
+
+def mover_clearance(params: EnvParams, point, movers):
+    """Clearance from a point to the moving obstacles (the "obstacle" class)."""
+    return geo.clearance_circles(point, movers, params.mover_radius)
+
+
+def beam_angles(params: EnvParams):
+    """Beam angles in the robot frame: beam 0 straight ahead, counter-clockwise."""
+    return jnp.arange(params.n_beams, dtype=jnp.float32) * (2.0 * jnp.pi / params.n_beams)
+
+
+def lidar_ranges(key, params: EnvParams, pos, heading, movers):
+    """The 40 LiDAR ranges (m): true distance, clipped to [min, max], plus Gaussian noise."""
+    angles = heading + beam_angles(params)
+    dirs = jnp.stack([jnp.cos(angles), jnp.sin(angles)], axis=-1)
+    dist = jnp.minimum(geo.ray_arena(pos, dirs, params.arena_half_width),
+                       geo.ray_boxes(pos, dirs, params.boxes))
+    dist = jnp.minimum(dist, geo.ray_circles(pos, dirs, movers, params.mover_radius))
+    dist = jnp.clip(dist, params.lidar_min, params.lidar_max)
+    if params.lidar_noise > 0:
+        noise = params.lidar_noise * jax.random.normal(key, dist.shape, dist.dtype)
+        dist = jnp.clip(dist + noise, params.lidar_min, params.lidar_max)
+    return dist
+
+
+def goal_polar(pos, heading, goal):
+    """Goal distance (m) and angle in the robot frame (rad, in [-pi, pi))."""
+    delta = goal - pos
+    dist = jnp.linalg.norm(delta)
+    angle = geo.wrap_angle(jnp.arctan2(delta[1], delta[0]) - heading)
+    return dist, angle
+
+
+def observation(key, params: EnvParams, state: EnvState):
+    """The 44-value float32 observation of ``state``."""
+    movers = mover_positions(params, state.mover_phase, state.time)
+    ranges = lidar_ranges(key, params, state.pos, state.heading, movers)
+    dist, angle = goal_polar(state.pos, state.heading, state.goal)
+    return jnp.concatenate([
+        jnp.clip(ranges / params.lidar_max, 0.0, 1.0),
+        jnp.clip(dist / params.goal_distance_norm, 0.0, 1.0)[None],
+        (angle / jnp.pi)[None],
+        state.prev_action,
+    ]).astype(jnp.float32)
+
+
+def unicycle(pos, heading, v, omega, h):
+    """Exact unicycle pose after ``h`` seconds at constant (v, omega)."""
+    half_turn = 0.5 * omega * h
+    # chord length v*h*sinc(omega*h/2) along heading + omega*h/2; jnp.sinc(x) = sin(pi x)/(pi x)
+    chord = v * h * jnp.sinc(half_turn / jnp.pi)
+    mid = heading + half_turn
+    new_pos = pos + chord * jnp.stack([jnp.cos(mid), jnp.sin(mid)])
+    return new_pos, geo.wrap_angle(heading + omega * h)
+
+
+def action_to_velocity(params: EnvParams, action):
+    """Normalised action -> (v m/s, omega rad/s), clipping to [-1, 1] and NaN -> 0."""
+    a = jnp.clip(jnp.nan_to_num(jnp.asarray(action, jnp.float32), nan=0.0), -1.0, 1.0)
+    return a, (a[0] + 1.0) * 0.5 * params.v_max, a[1] * params.w_max
+
+
+# ----------------------------------------------------------------------------- reset
+
+
+def _sample_start_goal(key, params: EnvParams, movers):
+    half = params.arena_half_width - params.start_static_margin
+
+    def candidates(k):
+        ks, kg = jax.random.split(k)
+        starts = jax.random.uniform(ks, (_START_CANDIDATES, 2), minval=-half, maxval=half)
+        goals = jax.random.uniform(kg, (_START_CANDIDATES, 2), minval=-half, maxval=half)
+        s_ok = jax.vmap(lambda p: static_clearance(params, p) >= params.start_static_margin)(starts)
+        s_ok &= jax.vmap(lambda p: mover_clearance(params, p, movers) >= params.start_mover_margin)(starts)
+        g_ok = jax.vmap(lambda p: static_clearance(params, p) >= params.start_static_margin)(goals)
+        # Pair every start with every goal; take the first valid pair in row-major order.
+        far = jnp.linalg.norm(starts[:, None] - goals[None], axis=-1) >= params.min_goal_distance
+        ok = (s_ok[:, None] & g_ok[None, :] & far).reshape(-1)
+        idx = jnp.argmax(ok)
+        return ok[idx], starts[idx // _START_CANDIDATES], goals[idx % _START_CANDIDATES]
+
+    def cond(carry):
+        return ~carry[1]
+
+    def body(carry):
+        k, _, _, _ = carry
+        k, sub = jax.random.split(k)
+        ok, s, g = candidates(sub)
+        return k, ok, s, g
+
+    zero = jnp.zeros(2, jnp.float32)
+    _, _, start, goal = jax.lax.while_loop(cond, body, (key, jnp.array(False), zero, zero))
+    return start, goal
+
+
+def reset(key, params: EnvParams):
+    """A new episode: random start, goal, heading and mover phases. Returns (obs, state)."""
+    k_phase, k_pose, k_head, k_obs = jax.random.split(key, 4)
+    if params.random_mover_phase and params.n_movers > 0:
+        phase = jax.random.uniform(k_phase, (params.n_movers,)) * params.mover_period
+    else:
+        phase = jnp.zeros((params.n_movers,), jnp.float32)
+    movers = mover_positions(params, phase, jnp.float32(0.0))
+    start, goal = _sample_start_goal(k_pose, params, movers)
+    heading = jax.random.uniform(k_head, (), minval=-jnp.pi, maxval=jnp.pi)
+    state = EnvState(
+        pos=start,
+        heading=heading,
+        goal=goal,
+        initial_goal_distance=jnp.linalg.norm(goal - start),
+        mover_phase=phase,
+        time=jnp.float32(0.0),
+        steps=jnp.int32(0),
+        prev_action=jnp.array(REST_ACTION, jnp.float32),
+    )
+    return observation(k_obs, params, state), state
+
+
+def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.0, steps=0,
+             prev_action=REST_ACTION):
+    """Build a state from explicit values (scripted tests and scenarios)."""
+    pos = jnp.asarray(pos, jnp.float32)
+    goal = jnp.asarray(goal, jnp.float32)
+    if mover_phase is None:
+        mover_phase = jnp.zeros((params.n_movers,), jnp.float32)
+    return EnvState(
+        pos=pos,
+        heading=jnp.float32(heading),
+        goal=goal,
+        initial_goal_distance=jnp.linalg.norm(goal - pos),
+        mover_phase=jnp.asarray(mover_phase, jnp.float32),
+        time=jnp.float32(time),
+        steps=jnp.int32(steps),
+        prev_action=jnp.asarray(prev_action, jnp.float32),
+    )
+
+
+# ----------------------------------------------------------------------------- step
+
+
+def step(key, state: EnvState, action, params: EnvParams):
+    """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
+    a, v, omega = action_to_velocity(params, action)
+
+    # Poses and clearances at n_substeps points along the arc; stop at the first collision.
+    n = params.n_substeps
+    hs = params.dt * jnp.arange(1, n + 1, dtype=jnp.float32) / n
+
+    def at(h):
+        p, th = unicycle(state.pos, state.heading, v, omega, h)
+        movers = mover_positions(params, state.mover_phase, state.time + h)
+        return p, th, static_clearance(params, p), mover_clearance(params, p, movers)
+
+    if n == 1:
+        pos, heading, c_static, c_mover = at(hs[0])
+        h_stop = hs[0]
+    else:
+        ps, ths, cs, cm = jax.vmap(at)(hs)
+        hit = jnp.minimum(cs, cm) < params.collision_threshold
+        i = jnp.where(jnp.any(hit), jnp.argmax(hit), n - 1)
+        pos, heading, c_static, c_mover, h_stop = ps[i], ths[i], cs[i], cm[i], hs[i]
+
+    clearance = jnp.minimum(c_static, c_mover)
+    dist, angle = goal_polar(pos, heading, state.goal)
+    steps = state.steps + 1
+    collided = clearance < params.collision_threshold
+    outcome = jnp.where(
+        dist < params.goal_threshold, SUCCESS,
+        jnp.where(collided, jnp.where(c_static <= c_mover, COLLISION_WALL, COLLISION_OBSTACLE),
+                  jnp.where(steps >= params.timeout_steps, TIMEOUT, NONE)),
+    ).astype(jnp.int32)
+
+    terms = reward_terms(params.reward_variant, v, omega, angle, dist, state.initial_goal_distance,
+                         clearance, outcome, params.obstacle_penalty_distance, params.v_max)
+    components = reward_vector(terms).astype(jnp.float32)
+    reward = scalar_reward(components)
+
+    new_state = state._replace(pos=pos, heading=heading, time=state.time + h_stop, steps=steps,
+                               prev_action=a)
+    obs = observation(key, params, new_state)
+    terminated = (outcome == SUCCESS) | (outcome == COLLISION_WALL) | (outcome == COLLISION_OBSTACLE)
+    truncated = outcome == TIMEOUT
+    info = {
+        "outcome": outcome,
+        "is_success": outcome == SUCCESS,
+        "goal_distance": dist,
+        "goal_angle": angle,
+        "initial_goal_distance": state.initial_goal_distance,
+        "min_obstacle_dist": clearance,
+        "linear_velocity": v,
+        "angular_velocity": omega,
+        "reward_components": components,
+    }
+    return obs, new_state, reward, terminated, truncated, info
+
+
+def reset_info(params: EnvParams, state: EnvState):
+    """The ``info`` of a freshly reset state (same keys as :func:`step`'s)."""
+    movers = mover_positions(params, state.mover_phase, state.time)
+    dist, angle = goal_polar(state.pos, state.heading, state.goal)
+    clearance = jnp.minimum(static_clearance(params, state.pos),
+                            mover_clearance(params, state.pos, movers))
+    return {
+        "outcome": jnp.int32(NONE),
+        "is_success": jnp.array(False),
+        "goal_distance": dist,
+        "goal_angle": angle,
+        "initial_goal_distance": state.initial_goal_distance,
+        "min_obstacle_dist": clearance,
+        "linear_velocity": jnp.float32(0.0),
+        "angular_velocity": jnp.float32(0.0),
+        "reward_components": jnp.zeros(4, jnp.float32),
+    }

@@ -1,0 +1,14 @@
+"""Episode outcome codes, named as in the reference project."""
+
+NONE = 0
+SUCCESS = 1
+COLLISION_WALL = 2  # arena walls and static boxes
+COLLISION_OBSTACLE = 3  # moving obstacles
+TIMEOUT = 4
+
+OUTCOME_NAMES = ("NONE", "SUCCESS", "COLLISION_WALL", "COLLISION_OBSTACLE", "TIMEOUT")
+
+
+def outcome_name(code: int) -> str:
+    """The string name of an outcome code."""
+    return OUTCOME_NAMES[int(code)]

@@ -1,0 +1,151 @@
+"""Static simulator parameters as a JAX pytree.
+
+Arrays (boxes, mover loops) are pytree leaves; scalar settings are static metadata, so a
+jitted ``step`` specialises on them (and recompiles when they change). Build them with
+:func:`make_params`, which validates every setting.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from morlnav.sim.stage import Stage, load_stage
+
+REWARD_VARIANTS = ("paper", "reference")
+
+# Robot and sensor facts of the TurtleBot3 Burger and the reference project (SPEC §1-2).
+V_MAX = 0.22
+W_MAX = 2.0
+N_BEAMS = 40
+LIDAR_MIN = 0.12
+LIDAR_MAX = 3.5
+GOAL_DISTANCE_NORM = 5.94
+COLLISION_THRESHOLD = 0.13
+GOAL_THRESHOLD = 0.20
+OBSTACLE_PENALTY_DISTANCE = 0.22
+# The longest distance the robot may move between two collision checks. Below the
+# collision threshold, so a step can never carry the robot through a wall or a box.
+MAX_SUBSTEP_TRAVEL = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvParams:
+    # --- array leaves ---------------------------------------------------------------
+    boxes: jax.Array  # (B, 4) rows (cx, cy, hx, hy)
+    mover_times: jax.Array  # (M, K) keyframe times, padded past the period
+    mover_xy: jax.Array  # (M, K, 2) keyframe positions, padded with the last one
+    mover_period: jax.Array  # (M,)
+    mover_radius: jax.Array  # (M,)
+    # --- static settings --------------------------------------------------------------
+    stage_name: str = "B"
+    arena_half_width: float = 2.35
+    reward_variant: str = "paper"
+    dt: float = 0.1
+    timeout_steps: int = 500
+    lidar_noise: float = 0.01
+    random_mover_phase: bool = True
+    n_substeps: int = 1
+    v_max: float = V_MAX
+    w_max: float = W_MAX
+    n_beams: int = N_BEAMS
+    lidar_min: float = LIDAR_MIN
+    lidar_max: float = LIDAR_MAX
+    goal_distance_norm: float = GOAL_DISTANCE_NORM
+    collision_threshold: float = COLLISION_THRESHOLD
+    goal_threshold: float = GOAL_THRESHOLD
+    obstacle_penalty_distance: float = OBSTACLE_PENALTY_DISTANCE
+    start_static_margin: float = 0.35
+    start_mover_margin: float = 0.5
+    min_goal_distance: float = 1.0
+
+    @property
+    def n_movers(self) -> int:
+        return int(self.mover_radius.shape[0])
+
+    @property
+    def n_boxes(self) -> int:
+        return int(self.boxes.shape[0])
+
+
+_ARRAY_FIELDS = ["boxes", "mover_times", "mover_xy", "mover_period", "mover_radius"]
+jax.tree_util.register_dataclass(
+    EnvParams,
+    data_fields=_ARRAY_FIELDS,
+    meta_fields=[f.name for f in dataclasses.fields(EnvParams) if f.name not in _ARRAY_FIELDS],
+)
+
+
+def _stage_arrays(stage: Stage):
+    boxes = np.array([[*b.center, *b.half_size] for b in stage.static_boxes], np.float32).reshape(-1, 4)
+    m = len(stage.movers)
+    k = max((len(mv.keyframes) for mv in stage.movers), default=1)
+    times = np.zeros((m, k), np.float32)
+    xy = np.zeros((m, k, 2), np.float32)
+    for i, mv in enumerate(stage.movers):
+        kf = np.asarray(mv.keyframes, np.float32)
+        n = len(kf)
+        times[i, :n] = kf[:, 0]
+        xy[i, :n] = kf[:, 1:]
+        # Pad with strictly increasing times beyond the period so jnp.interp stays valid;
+        # the clock is taken modulo the period, so the padding is never reached.
+        times[i, n:] = mv.period + 1.0 + np.arange(k - n, dtype=np.float32)
+        xy[i, n:] = kf[-1, 1:]
+    period = np.array([mv.period for mv in stage.movers], np.float32)
+    radius = np.array([mv.radius for mv in stage.movers], np.float32)
+    return boxes, times, xy, period, radius
+
+
+def make_params(
+    stage: str | Path | Stage = "B",
+    *,
+    reward: str = "paper",
+    dt: float = 0.1,
+    timeout: float = 50.0,
+    lidar_noise: float = 0.01,
+    random_mover_phase: bool = True,
+) -> EnvParams:
+    """Build validated simulator parameters.
+
+    Args:
+        stage: a shipped stage name (see :func:`morlnav.available_stages`), a path to a
+            stage YAML/JSON file, or a :class:`~morlnav.sim.stage.Stage`.
+        reward: ``"paper"`` (the seed paper's formulas) or ``"reference"`` (the reference
+            code's: no 1/2 on the distance term, no 2 on the linear-velocity term).
+        dt: control step in simulated seconds, > 0.
+        timeout: episode length limit in simulated seconds, > 0; the episode is truncated
+            after ``round(timeout / dt)`` steps.
+        lidar_noise: standard deviation of the Gaussian range noise in metres, >= 0.
+        random_mover_phase: start each mover at a random point of its loop (True) or at
+            the loop's start (False).
+    """
+    if reward not in REWARD_VARIANTS:
+        raise ValueError(f"reward must be one of {', '.join(REWARD_VARIANTS)}; got {reward!r}")
+    for name, value in (("dt", dt), ("timeout", timeout)):
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise ValueError(f"{name} must be a finite number > 0 (seconds); got {value!r}")
+    if not isinstance(lidar_noise, (int, float)) or not math.isfinite(lidar_noise) or lidar_noise < 0:
+        raise ValueError(f"lidar_noise must be a finite number >= 0 (metres); got {lidar_noise!r}")
+    st = load_stage(stage)
+    boxes, times, xy, period, radius = _stage_arrays(st)
+    n_substeps = max(1, math.ceil(V_MAX * float(dt) / MAX_SUBSTEP_TRAVEL - 1e-9))
+    return EnvParams(
+        boxes=jnp.asarray(boxes),
+        mover_times=jnp.asarray(times),
+        mover_xy=jnp.asarray(xy),
+        mover_period=jnp.asarray(period),
+        mover_radius=jnp.asarray(radius),
+        stage_name=st.name,
+        arena_half_width=float(st.arena_half_width),
+        reward_variant=reward,
+        dt=float(dt),
+        timeout_steps=max(1, int(round(float(timeout) / float(dt)))),
+        lidar_noise=float(lidar_noise),
+        random_mover_phase=bool(random_mover_phase),
+        n_substeps=n_substeps,
+    )

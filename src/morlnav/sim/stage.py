@@ -1,0 +1,199 @@
+"""Stages as data: the arena, static boxes and moving-obstacle loops of one world.
+
+A stage is a YAML (or JSON) file::
+
+    name: B
+    description: six moving cylinders
+    arena_half_width: 2.35          # walls' inner faces at +-2.35 m
+    static_boxes:                   # axis-aligned boxes (optional)
+      - {center: [0.0, 1.8], half_size: [0.1, 0.55]}
+    movers:                         # cylinders on looping keyframe paths (optional)
+      - name: mover1
+        radius: 0.16
+        period: 160.0
+        keyframes: [[0.0, 2.0, 2.0], [10.0, 1.5, 1.0], ...]   # [t, x, y]
+
+Keyframe times start at 0, increase strictly and end at or before ``period``; the
+mover moves linearly between keyframes and, after the last one, back to the first at
+``period``. Shipped stages live in this package's ``stages/`` folder and load by name;
+any other file loads by path.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+
+class StageError(ValueError):
+    """A stage name is unknown or a stage file is malformed."""
+
+
+@dataclass(frozen=True)
+class Box:
+    center: tuple[float, float]
+    half_size: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Mover:
+    name: str
+    radius: float
+    period: float
+    keyframes: tuple[tuple[float, float, float], ...]  # (t, x, y), closed loop
+
+    def position(self, t: float) -> tuple[float, float]:
+        """Centre at time ``t`` (seconds on the mover's own clock), in NumPy."""
+        kf = np.asarray(self.keyframes, dtype=np.float64)
+        tau = float(t) % self.period
+        return float(np.interp(tau, kf[:, 0], kf[:, 1])), float(np.interp(tau, kf[:, 0], kf[:, 2]))
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    description: str = ""
+    arena_half_width: float = 2.35
+    static_boxes: tuple[Box, ...] = field(default_factory=tuple)
+    movers: tuple[Mover, ...] = field(default_factory=tuple)
+    source: str = "<memory>"
+
+
+_TOP_KEYS = {"name", "description", "arena_half_width", "static_boxes", "movers"}
+_BOX_KEYS = {"center", "half_size"}
+_MOVER_KEYS = {"name", "radius", "period", "keyframes"}
+
+
+def _stages_dir():
+    return resources.files("morlnav") / "stages"
+
+
+def available_stages() -> list[str]:
+    """Names of the stages shipped with the package, sorted."""
+    return sorted(p.name[: -len(".yaml")] for p in _stages_dir().iterdir() if p.name.endswith(".yaml"))
+
+
+def _number(value, where: str, src: str, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise StageError(f"{src}: field '{where}' must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise StageError(f"{src}: field '{where}' must be > 0, got {value!r}")
+    return float(value)
+
+
+def _pair(value, where: str, src: str, *, positive: bool = False) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise StageError(f"{src}: field '{where}' must be a list of two numbers, got {value!r}")
+    return (
+        _number(value[0], f"{where}[0]", src, positive=positive),
+        _number(value[1], f"{where}[1]", src, positive=positive),
+    )
+
+
+def _check_keys(obj, allowed: set[str], required: set[str], where: str, src: str) -> None:
+    if not isinstance(obj, dict):
+        raise StageError(f"{src}: field '{where}' must be a mapping, got {type(obj).__name__}")
+    unknown = sorted(set(obj) - allowed)
+    if unknown:
+        raise StageError(
+            f"{src}: unknown field '{where}.{unknown[0]}' (allowed: {', '.join(sorted(allowed))})"
+            if where
+            else f"{src}: unknown field '{unknown[0]}' (allowed: {', '.join(sorted(allowed))})"
+        )
+    missing = sorted(required - set(obj))
+    if missing:
+        prefix = f"{where}." if where else ""
+        raise StageError(f"{src}: missing field '{prefix}{missing[0]}'")
+
+
+def stage_from_dict(data, source: str = "<memory>") -> Stage:
+    """Validate a parsed stage mapping and build a :class:`Stage`.
+
+    Raises :class:`StageError` naming the offending field and the file.
+    """
+    src = source
+    _check_keys(data, _TOP_KEYS, {"name"}, "", src)
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise StageError(f"{src}: field 'name' must be a non-empty string, got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise StageError(f"{src}: field 'description' must be a string")
+    half = _number(data.get("arena_half_width", 2.35), "arena_half_width", src, positive=True)
+
+    boxes = []
+    raw_boxes = data.get("static_boxes") or []
+    if not isinstance(raw_boxes, list):
+        raise StageError(f"{src}: field 'static_boxes' must be a list")
+    for i, b in enumerate(raw_boxes):
+        where = f"static_boxes[{i}]"
+        _check_keys(b, _BOX_KEYS, _BOX_KEYS, where, src)
+        c = _pair(b["center"], f"{where}.center", src)
+        h = _pair(b["half_size"], f"{where}.half_size", src, positive=True)
+        if abs(c[0]) + h[0] > half or abs(c[1]) + h[1] > half:
+            raise StageError(f"{src}: field '{where}' reaches outside the arena (half width {half})")
+        boxes.append(Box(c, h))
+
+    movers = []
+    raw_movers = data.get("movers") or []
+    if not isinstance(raw_movers, list):
+        raise StageError(f"{src}: field 'movers' must be a list")
+    for i, m in enumerate(raw_movers):
+        where = f"movers[{i}]"
+        _check_keys(m, _MOVER_KEYS, {"radius", "period", "keyframes"}, where, src)
+        radius = _number(m["radius"], f"{where}.radius", src, positive=True)
+        period = _number(m["period"], f"{where}.period", src, positive=True)
+        kfs = m["keyframes"]
+        if not isinstance(kfs, list) or len(kfs) < 1:
+            raise StageError(f"{src}: field '{where}.keyframes' must be a non-empty list of [t, x, y]")
+        frames = []
+        for j, kf in enumerate(kfs):
+            kw = f"{where}.keyframes[{j}]"
+            if not isinstance(kf, (list, tuple)) or len(kf) != 3:
+                raise StageError(f"{src}: field '{kw}' must be [t, x, y], got {kf!r}")
+            t, x, y = (_number(v, kw, src) for v in kf)
+            if abs(x) + radius > half or abs(y) + radius > half:
+                raise StageError(f"{src}: field '{kw}' puts the mover outside the arena")
+            frames.append((t, x, y))
+        if frames[0][0] != 0.0:
+            raise StageError(f"{src}: field '{where}.keyframes[0]' must start at t = 0")
+        for j in range(1, len(frames)):
+            if frames[j][0] <= frames[j - 1][0]:
+                raise StageError(
+                    f"{src}: field '{where}.keyframes[{j}]' time must be greater than the one before"
+                )
+        if frames[-1][0] > period:
+            raise StageError(f"{src}: field '{where}.keyframes' ends after the period {period}")
+        if frames[-1][0] < period:  # close the loop: back to the first keyframe at `period`
+            frames.append((period, frames[0][1], frames[0][2]))
+        movers.append(Mover(str(m.get("name", f"mover{i + 1}")), radius, period, tuple(frames)))
+
+    return Stage(name, description, half, tuple(boxes), tuple(movers), source)
+
+
+def load_stage(stage: str | Path | Stage) -> Stage:
+    """Load a stage by shipped name (``"A"``, ``"B"``, ...) or by path to a YAML/JSON file."""
+    if isinstance(stage, Stage):
+        return stage
+    text_path = str(stage)
+    known = available_stages()
+    if text_path in known:
+        res = _stages_dir() / f"{text_path}.yaml"
+        return stage_from_dict(yaml.safe_load(res.read_text()), source=f"{text_path}.yaml")
+    path = Path(text_path)
+    if path.suffix.lower() in {".yaml", ".yml", ".json"} or path.exists():
+        if not path.is_file():
+            raise StageError(f"stage file not found: {path}")
+        try:
+            raw = path.read_text()
+            data = json.loads(raw) if path.suffix.lower() == ".json" else yaml.safe_load(raw)
+        except (json.JSONDecodeError, yaml.YAMLError) as exc:
+            raise StageError(f"{path}: cannot parse stage file: {exc}".splitlines()[0]) from exc
+        return stage_from_dict(data, source=str(path))
+    raise StageError(f"unknown stage {text_path!r}; known stages: {', '.join(known)} (or a path to a .yaml file)")
