@@ -54,7 +54,7 @@ def draw_world(half, boxes, movers=(), mover_radius=(), size: int = 480) -> Canv
     c.rect(-half, -half, half, half, outline=WALL, width=wall)
     for cx, cy, hx, hy in np.asarray(boxes).reshape(-1, 4):
         c.rect(cx - hx, cy - hy, cx + hx, cy + hy, fill=BOX, outline=WALL)
-    for (x, y), r in zip(np.asarray(movers).reshape(-1, 2), np.asarray(mover_radius).reshape(-1)):
+    for (x, y), r in zip(np.asarray(movers).reshape(-1, 2), np.asarray(mover_radius).reshape(-1), strict=True):
         c.circle(x, y, r, fill=MOVER, outline=MOVER_EDGE, width=2)
     return c
 
