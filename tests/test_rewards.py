@@ -141,7 +141,7 @@ def test_reward_bounds_hand_numbers(variant):
     low, high = rewards.reward_bounds(variant)
     s_d, s_v = (0.5, 2.0) if variant == "paper" else (1.0, 1.0)
     np.testing.assert_allclose(low, [-s_d, -2020.0, -s_v * 4.84 - 1, -math.pi - 4.0], atol=1e-5)
-    np.testing.assert_allclose(high, [s_d + 2500.0, 0.0, -1.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(high, [s_d + 2500.0, 0.0, 0.0, 0.0], atol=1e-6)
 
 
 # ----------------------------------------------------------------------------- through step

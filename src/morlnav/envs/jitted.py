@@ -9,8 +9,9 @@ leaves costs several times more in dispatch than the simulation itself. The layo
 outcome goal_distance goal_angle initial_goal_distance min_obstacle_dist v omega
 components(4).
 
-Keys use JAX's ``rbg`` PRNG: with ``threefry`` a single jitted step from Python took
-~5x longer on the 2-core machines (its rolled rounds loop), see docs/BENCHMARKS.md.
+Keys use JAX's default ``threefry2x32`` PRNG: it gives the same bits under ``vmap`` as
+without, so sub-env ``i`` of the vector env replays the single env seeded ``s + i``
+(``rbg``/``unsafe_rbg`` dispatched faster but differ under ``vmap``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 from morlnav.sim import core
 from morlnav.sim.params import EnvParams
 
-PRNG_IMPL = "unsafe_rbg"
+PRNG_IMPL = "threefry2x32"
 INFO_FIELDS = ("outcome", "goal_distance", "goal_angle", "initial_goal_distance",
                "min_obstacle_dist", "linear_velocity", "angular_velocity")
 

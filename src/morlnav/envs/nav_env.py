@@ -241,12 +241,14 @@ class NavEnv(gym.Env):
     # Pickling: jitted functions and windows stay behind; the episode state travels.
     def __getstate__(self):
         return {"kwargs": self._kwargs, "key_bits": self._key_bits, "flat_state": self._flat_state,
-                "last_obs": self._last_obs, "np_random": self._np_random, "trail": self._trail}
+                "last_obs": self._last_obs, "np_random": self._np_random, "trail": self._trail,
+                "spec": self.spec}
 
     def __setstate__(self, d):
         self.__init__(**d["kwargs"])
         self._key_bits, self._flat_state = d["key_bits"], d["flat_state"]
         self._last_obs, self._np_random, self._trail = d["last_obs"], d["np_random"], d["trail"]
+        self.spec = d["spec"]
 
 
 class MONavEnv(NavEnv):

@@ -55,14 +55,11 @@ def mover_positions(params: EnvParams, mover_phase, time):
         return jnp.zeros((0, 2), jnp.float32)
     tau = jnp.mod(mover_phase + time, params.mover_period)[:, None]  # (M, 1)
     times, xy = params.mover_times, params.mover_xy
-    # Segment index by counting passed keyframes (no searchsorted loop: cheaper on CPU).
-    idx = jnp.clip(jnp.sum(times <= tau, axis=1) - 1, 0, times.shape[1] - 2)[:, None]
-    t0 = jnp.take_along_axis(times, idx, axis=1)
-    t1 = jnp.take_along_axis(times, idx + 1, axis=1)
-    p0 = jnp.take_along_axis(xy, idx[..., None], axis=1)[:, 0]
-    p1 = jnp.take_along_axis(xy, idx[..., None] + 1, axis=1)[:, 0]
-    frac = jnp.clip((tau - t0) / (t1 - t0), 0.0, 1.0)
-    return p0 + frac * (p1 - p0)
+    # The path is continuous and piecewise linear, so the position is the first keyframe
+    # plus each segment's displacement times the fraction of it already travelled (1 for
+    # past segments, 0 for future ones). No search and no gather: cheap under vmap.
+    frac = jnp.clip((tau - times[:, :-1]) / (times[:, 1:] - times[:, :-1]), 0.0, 1.0)  # (M, K-1)
+    return xy[:, 0] + jnp.sum(frac[..., None] * (xy[:, 1:] - xy[:, :-1]), axis=1)
 
 
 def static_clearance(params: EnvParams, point):
@@ -83,8 +80,11 @@ def beam_angles(params: EnvParams):
 
 def lidar_ranges(key, params: EnvParams, pos, heading, movers):
     """The 40 LiDAR ranges (m): true distance, clipped to [min, max], plus Gaussian noise."""
-    angles = heading + beam_angles(params)
-    dirs = jnp.stack([jnp.cos(angles), jnp.sin(angles)], axis=-1)
+    # Rotate the fixed beam directions by the heading: 2 trig calls instead of 80.
+    base = beam_angles(params)
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    bc, bs = jnp.cos(base), jnp.sin(base)  # constants under jit
+    dirs = jnp.stack([c * bc - s * bs, s * bc + c * bs], axis=-1)
     dist = jnp.minimum(geo.ray_arena(pos, dirs, params.arena_half_width),
                        geo.ray_boxes(pos, dirs, params.boxes))
     dist = jnp.minimum(dist, geo.ray_circles(pos, dirs, movers, params.mover_radius))
@@ -103,9 +103,11 @@ def goal_polar(pos, heading, goal):
     return dist, angle
 
 
-def observation(key, params: EnvParams, state: EnvState):
-    """The 44-value float32 observation of ``state``."""
-    movers = mover_positions(params, state.mover_phase, state.time)
+def observation(key, params: EnvParams, state: EnvState, movers=None):
+    """The 44-value float32 observation of ``state`` (``movers``: their positions at
+    ``state.time`` when the caller has them already)."""
+    if movers is None:
+        movers = mover_positions(params, state.mover_phase, state.time)
     ranges = lidar_ranges(key, params, state.pos, state.heading, movers)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
     return jnp.concatenate([
@@ -221,16 +223,16 @@ def step(key, state: EnvState, action, params: EnvParams):
     def at(h):
         p, th = unicycle(state.pos, state.heading, v, omega, h)
         movers = mover_positions(params, state.mover_phase, state.time + h)
-        return p, th, static_clearance(params, p), mover_clearance(params, p, movers)
+        return p, th, static_clearance(params, p), mover_clearance(params, p, movers), movers
 
     if n == 1:
-        pos, heading, c_static, c_mover = at(hs[0])
+        pos, heading, c_static, c_mover, movers = at(hs[0])
         h_stop = hs[0]
     else:
-        ps, ths, cs, cm = jax.vmap(at)(hs)
+        ps, ths, cs, cm, ms = jax.vmap(at)(hs)
         hit = jnp.minimum(cs, cm) < params.collision_threshold
         i = jnp.where(jnp.any(hit), jnp.argmax(hit), n - 1)
-        pos, heading, c_static, c_mover, h_stop = ps[i], ths[i], cs[i], cm[i], hs[i]
+        pos, heading, c_static, c_mover, movers, h_stop = ps[i], ths[i], cs[i], cm[i], ms[i], hs[i]
 
     clearance = jnp.minimum(c_static, c_mover)
     dist, angle = goal_polar(pos, heading, state.goal)
@@ -249,7 +251,7 @@ def step(key, state: EnvState, action, params: EnvParams):
 
     new_state = state._replace(pos=pos, heading=heading, time=state.time + h_stop, steps=steps,
                                prev_action=a)
-    obs = observation(key, params, new_state)
+    obs = observation(key, params, new_state, movers)
     terminated = (outcome == SUCCESS) | (outcome == COLLISION_WALL) | (outcome == COLLISION_OBSTACLE)
     truncated = outcome == TIMEOUT
     info = {

@@ -54,7 +54,9 @@ def ray_circles(origin, dirs, centers, radii):
     if centers.shape[0] == 0:
         return jnp.full(dirs.shape[:1], jnp.inf, dtype=dirs.dtype)
     oc = centers - origin  # (M, 2)
-    b = dirs @ oc.T  # (N, M): projection of the centre on the ray
+    # Projection of each centre on each ray, (N, M); elementwise, not a matmul: K = 2 is
+    # far too small for a dot kernel under vmap.
+    b = dirs[:, 0:1] * oc[None, :, 0] + dirs[:, 1:2] * oc[None, :, 1]
     c = jnp.sum(oc * oc, axis=-1) - radii**2  # (M,), < 0 when the origin is inside
     disc = b * b - c[None, :]
     sq = jnp.sqrt(jnp.maximum(disc, 0.0))

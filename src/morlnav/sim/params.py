@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from pathlib import Path
 
 import jax
@@ -101,6 +102,11 @@ def _stage_arrays(stage: Stage):
     return boxes, times, xy, period, radius
 
 
+def _is_real(value) -> bool:
+    """A real number, NumPy scalars included; booleans are not numbers here."""
+    return isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 def make_params(
     stage: str | Path | Stage = "B",
     *,
@@ -127,9 +133,9 @@ def make_params(
     if reward not in REWARD_VARIANTS:
         raise ValueError(f"reward must be one of {', '.join(REWARD_VARIANTS)}; got {reward!r}")
     for name, value in (("dt", dt), ("timeout", timeout)):
-        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        if not _is_real(value) or not math.isfinite(value) or value <= 0:
             raise ValueError(f"{name} must be a finite number > 0 (seconds); got {value!r}")
-    if not isinstance(lidar_noise, (int, float)) or not math.isfinite(lidar_noise) or lidar_noise < 0:
+    if not _is_real(lidar_noise) or not math.isfinite(lidar_noise) or lidar_noise < 0:
         raise ValueError(f"lidar_noise must be a finite number >= 0 (metres); got {lidar_noise!r}")
     st = load_stage(stage)
     boxes, times, xy, period, radius = _stage_arrays(st)

@@ -80,5 +80,7 @@ def reward_bounds(variant: str, v_max: float = 0.22, w_max: float = 2.0):
         -vlinear_scale * (v_max * 10.0) ** 2 + STEP_PENALTY,
         -float(jnp.pi) - w_max**2,
     ]
-    high = [distance_scale + SUCCESS_BONUS, 0.0, STEP_PENALTY, 0.0]
+    # speed never exceeds -1 on a real step; the bound is 0 so that the zero reward of a
+    # vector env's autoreset step lies inside the space too.
+    high = [distance_scale + SUCCESS_BONUS, 0.0, 0.0, 0.0]
     return low, high
