@@ -138,32 +138,31 @@ def action_to_velocity(params: EnvParams, action):
 
 
 def _sample_start_goal(key, params: EnvParams, movers):
+    """A valid (start, goal) pair by rejection sampling.
+
+    One batch of candidates nearly always holds a valid pair (the while loop's body then
+    never runs, which matters under ``vmap``, where every env pays for any env's retry)."""
     half = params.arena_half_width - params.start_static_margin
 
     def candidates(k):
-        ks, kg = jax.random.split(k)
-        starts = jax.random.uniform(ks, (_START_CANDIDATES, 2), minval=-half, maxval=half)
-        goals = jax.random.uniform(kg, (_START_CANDIDATES, 2), minval=-half, maxval=half)
-        s_ok = jax.vmap(lambda p: static_clearance(params, p) >= params.start_static_margin)(starts)
-        s_ok &= jax.vmap(lambda p: mover_clearance(params, p, movers) >= params.start_mover_margin)(starts)
+        pts = jax.random.uniform(k, (2 * _START_CANDIDATES, 2), minval=-half, maxval=half)
+        starts, goals = pts[:_START_CANDIDATES], pts[_START_CANDIDATES:]
+        s_ok = jax.vmap(lambda p: (static_clearance(params, p) >= params.start_static_margin)
+                        & (mover_clearance(params, p, movers) >= params.start_mover_margin))(starts)
+        i = jnp.argmax(s_ok)  # the first valid start
         g_ok = jax.vmap(lambda p: static_clearance(params, p) >= params.start_static_margin)(goals)
-        # Pair every start with every goal; take the first valid pair in row-major order.
-        far = jnp.linalg.norm(starts[:, None] - goals[None], axis=-1) >= params.min_goal_distance
-        ok = (s_ok[:, None] & g_ok[None, :] & far).reshape(-1)
-        idx = jnp.argmax(ok)
-        return ok[idx], starts[idx // _START_CANDIDATES], goals[idx % _START_CANDIDATES]
-
-    def cond(carry):
-        return ~carry[1]
+        g_ok &= jnp.linalg.norm(goals - starts[i], axis=-1) >= params.min_goal_distance
+        j = jnp.argmax(g_ok)  # the first valid goal far enough from it
+        return s_ok[i] & g_ok[j], starts[i], goals[j]
 
     def body(carry):
         k, _, _, _ = carry
         k, sub = jax.random.split(k)
-        ok, s, g = candidates(sub)
-        return k, ok, s, g
+        return (k, *candidates(sub))
 
-    zero = jnp.zeros(2, jnp.float32)
-    _, _, start, goal = jax.lax.while_loop(cond, body, (key, jnp.array(False), zero, zero))
+    k0, k1 = jax.random.split(key)
+    init = (k0, *candidates(k1))
+    _, _, start, goal = jax.lax.while_loop(lambda c: ~c[1], body, init)
     return start, goal
 
 
