@@ -63,7 +63,7 @@ def test_shipped_stage_loads_by_name_and_by_path(name, tmp_path):
 
     # make_params accepts the path too and builds the same arrays
     p_name, p_path = make_params(name), make_params(path)
-    for field in ("boxes", "mover_times", "mover_xy", "mover_period", "mover_radius"):
+    for field in ("boxes", "mover_times", "mover_x", "mover_y", "mover_period", "mover_radius"):
         np.testing.assert_array_equal(np.asarray(getattr(p_name, field)), np.asarray(getattr(p_path, field)))
     assert p_path.stage_name == name
 

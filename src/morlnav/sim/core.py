@@ -54,12 +54,14 @@ def mover_positions(params: EnvParams, mover_phase, time):
     if params.n_movers == 0:
         return jnp.zeros((0, 2), jnp.float32)
     tau = jnp.mod(mover_phase + time, params.mover_period)[:, None]  # (M, 1)
-    times, xy = params.mover_times, params.mover_xy
+    times, xs, ys = params.mover_times, params.mover_x, params.mover_y
     # The path is continuous and piecewise linear, so the position is the first keyframe
     # plus each segment's displacement times the fraction of it already travelled (1 for
     # past segments, 0 for future ones). No search and no gather: cheap under vmap.
     frac = jnp.clip((tau - times[:, :-1]) / (times[:, 1:] - times[:, :-1]), 0.0, 1.0)  # (M, K-1)
-    return xy[:, 0] + jnp.sum(frac[..., None] * (xy[:, 1:] - xy[:, :-1]), axis=1)
+    x = xs[:, 0] + jnp.sum(frac * (xs[:, 1:] - xs[:, :-1]), axis=1)
+    y = ys[:, 0] + jnp.sum(frac * (ys[:, 1:] - ys[:, :-1]), axis=1)
+    return jnp.stack([x, y], axis=-1)
 
 
 def static_clearance(params: EnvParams, point):

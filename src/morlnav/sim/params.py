@@ -40,7 +40,8 @@ class EnvParams:
     # --- array leaves ---------------------------------------------------------------
     boxes: jax.Array  # (B, 4) rows (cx, cy, hx, hy)
     mover_times: jax.Array  # (M, K) keyframe times, padded past the period
-    mover_xy: jax.Array  # (M, K, 2) keyframe positions, padded with the last one
+    mover_x: jax.Array  # (M, K) keyframe x, padded with the last one
+    mover_y: jax.Array  # (M, K) keyframe y, likewise
     mover_period: jax.Array  # (M,)
     mover_radius: jax.Array  # (M,)
     # --- static settings --------------------------------------------------------------
@@ -74,7 +75,10 @@ class EnvParams:
         return int(self.boxes.shape[0])
 
 
-_ARRAY_FIELDS = ["boxes", "mover_times", "mover_xy", "mover_period", "mover_radius"]
+# x and y are separate (M, K) arrays, not one (M, K, 2): XLA's CPU runtime runs a jitted
+# call in the calling thread only while every buffer is <= 512 bytes, and a single env
+# step was ~3x slower on 2 cores once stage B's (6, 12, 2) keyframes crossed that line.
+_ARRAY_FIELDS = ["boxes", "mover_times", "mover_x", "mover_y", "mover_period", "mover_radius"]
 jax.tree_util.register_dataclass(
     EnvParams,
     data_fields=_ARRAY_FIELDS,
@@ -99,7 +103,7 @@ def _stage_arrays(stage: Stage):
         xy[i, n:] = kf[-1, 1:]
     period = np.array([mv.period for mv in stage.movers], np.float32)
     radius = np.array([mv.radius for mv in stage.movers], np.float32)
-    return boxes, times, xy, period, radius
+    return boxes, times, xy[..., 0], xy[..., 1], period, radius
 
 
 def _is_real(value) -> bool:
@@ -138,12 +142,13 @@ def make_params(
     if not _is_real(lidar_noise) or not math.isfinite(lidar_noise) or lidar_noise < 0:
         raise ValueError(f"lidar_noise must be a finite number >= 0 (metres); got {lidar_noise!r}")
     st = load_stage(stage)
-    boxes, times, xy, period, radius = _stage_arrays(st)
+    boxes, times, xs, ys, period, radius = _stage_arrays(st)
     n_substeps = max(1, math.ceil(V_MAX * float(dt) / MAX_SUBSTEP_TRAVEL - 1e-9))
     return EnvParams(
         boxes=jnp.asarray(boxes),
         mover_times=jnp.asarray(times),
-        mover_xy=jnp.asarray(xy),
+        mover_x=jnp.asarray(xs),
+        mover_y=jnp.asarray(ys),
         mover_period=jnp.asarray(period),
         mover_radius=jnp.asarray(radius),
         stage_name=st.name,
