@@ -49,7 +49,7 @@ def test_single_env_calls_stay_small(stage):
     env.reset(seed=0)
     action = np.array([0.5, 0.1], np.float32)
     calls = {
-        "step": jitted.step_flat.lower(env.params, env._key_bits, env._flat_state, action),
+        "step": jitted.step_packed.lower(env.params, np.concatenate([env._key_bits, env._flat_state, action])),
         "reset": jitted.reset_flat.lower(env.params, env._key_bits),
     }
     for name, lowered in calls.items():

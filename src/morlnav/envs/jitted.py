@@ -16,6 +16,8 @@ without, so sub-env ``i`` of the vector env replays the single env seeded ``s + 
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -28,9 +30,11 @@ INFO_FIELDS = ("outcome", "goal_distance", "goal_angle", "initial_goal_distance"
                "min_obstacle_dist", "linear_velocity", "angular_velocity")
 
 
+@functools.cache
 def key_size() -> int:
-    """Length of the float32 key encoding."""
-    return 2 * int(jax.random.key_data(jax.random.key(0, impl=PRNG_IMPL)).shape[-1])
+    """Length of the float32 key encoding (shape arithmetic only, nothing runs)."""
+    shape = jax.eval_shape(lambda: jax.random.key_data(jax.random.key(0, impl=PRNG_IMPL))).shape
+    return 2 * int(shape[-1])
 
 
 def state_size(n_movers: int) -> int:
@@ -104,8 +108,16 @@ def _observe_flat(params: EnvParams, key_bits, flat_state):
     return _pack(key, state, obs, jnp.float32(0.0), zero, zero, info)
 
 
+def _step_packed(params: EnvParams, packed):
+    """``_step_flat`` with one input array, key(K) | state(S) | action(2): every extra
+    host array of a call costs a transfer, and the single env pays it each step."""
+    k = key_size()
+    s = state_size(params.n_movers)
+    return _step_flat(params, packed[:k], packed[k:k + s], packed[k + s:k + s + 2])
+
+
 reset_flat = jax.jit(_reset_flat)
-step_flat = jax.jit(_step_flat)
+step_packed = jax.jit(_step_packed)
 observe_flat = jax.jit(_observe_flat)
 
 

@@ -52,8 +52,8 @@ def action_space(discrete: bool) -> gym.spaces.Space:
 def to_normalised_action(action, discrete: bool) -> np.ndarray:
     """Validate a user action and return the normalised continuous action (float32 (2,)).
 
-    Continuous actions outside [-1, 1] are clipped; NaN raises ``ValueError``; a discrete
-    action must be an integer in [0, 5).
+    Continuous actions outside [-1, 1] are clipped (by the simulator, which clips every
+    action); NaN raises ``ValueError``; a discrete action must be an integer in [0, 5).
     """
     if discrete:
         arr = np.asarray(action)
@@ -67,7 +67,7 @@ def to_normalised_action(action, discrete: bool) -> np.ndarray:
         raise ValueError(f"continuous action must have shape (2,) (a0, a1 in [-1, 1]), got shape {arr.shape}")
     if np.isnan(arr).any():
         raise ValueError(f"action contains NaN: {action!r}; actions must be numbers in [-1, 1]")
-    return np.clip(arr, -1.0, 1.0)
+    return arr
 
 
 class NavEnv(gym.Env):
@@ -134,7 +134,8 @@ class NavEnv(gym.Env):
         if self._flat_state is None:
             raise RuntimeError("call reset() before step()")
         a = to_normalised_action(action, self.discrete)
-        out = np.asarray(jitted.step_flat(self.params, self._key_bits, self._flat_state, a))
+        packed = np.concatenate([self._key_bits, self._flat_state, a])
+        out = np.asarray(jitted.step_packed(self.params, packed))
         obs, reward, terminated, truncated, info = self._unpack(out)
         if self.render_mode is not None:
             self._trail.append((float(self._flat_state[0]), float(self._flat_state[1])))
