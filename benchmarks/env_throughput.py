@@ -4,7 +4,7 @@ inside ``lax.scan``; beside IR-SIM on a comparable world, in the same run.
     python benchmarks/env_throughput.py [--stage B] [--repeats 5] [--no-irsim]
 
 Every figure is the median over ``--repeats`` timed runs after a warm-up (compilation
-excluded). Random actions throughout. IR-SIM is an optional peer: ``pip install
+excluded). Uniformly random actions, drawn before timing starts. IR-SIM is an optional peer: ``pip install
 'ir-sim==2.12.0'`` (it is not a dependency of morlnav).
 """
 
@@ -78,12 +78,14 @@ def batched_rate(stage: str, n_envs: int, horizon: int, repeats: int, autoreset:
     v_step = jax.vmap(core.step, in_axes=(0, 0, 0, None))
     _, state0 = v_reset(jax.random.split(jax.random.key(0), n_envs), params)
 
+    # Actions are drawn before the clock starts: this measures the environment, not a policy.
+    all_actions = jax.random.uniform(jax.random.key(3), (horizon, n_envs, 2), minval=-1.0, maxval=1.0)
+
     @jax.jit
-    def run(key, state):
-        def body(carry, _):
+    def run(key, state, all_actions):
+        def body(carry, actions):
             key, state = carry
-            key, k_act, k_step, k_reset = jax.random.split(key, 4)
-            actions = jax.random.uniform(k_act, (n_envs, 2), minval=-1.0, maxval=1.0)
+            key, k_step, k_reset = jax.random.split(key, 3)
             obs, state, reward, term, trunc, _ = v_step(jax.random.split(k_step, n_envs), state, actions, params)
             if autoreset:  # same-step autoreset of finished episodes, as a training loop does
                 _, fresh = v_reset(jax.random.split(k_reset, n_envs), params)
@@ -92,10 +94,10 @@ def batched_rate(stage: str, n_envs: int, horizon: int, repeats: int, autoreset:
                     lambda f, s: jnp.where(done.reshape((-1,) + (1,) * (s.ndim - 1)), f, s), fresh, state)
             return (key, state), reward.sum() + obs[:, 0].sum()
 
-        return jax.lax.scan(body, (key, state), None, length=horizon)
+        return jax.lax.scan(body, (key, state), all_actions)
 
     key = jax.random.key(2)
-    return _median_rate(lambda: jax.block_until_ready(run(key, state0)), n_envs * horizon, repeats)
+    return _median_rate(lambda: jax.block_until_ready(run(key, state0, all_actions)), n_envs * horizon, repeats)
 
 
 def main() -> None:

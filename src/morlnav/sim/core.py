@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import jax.scipy.special
 
 from morlnav.sim import geometry as geo
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, NONE, SUCCESS, TIMEOUT
@@ -58,7 +59,7 @@ def mover_positions(params: EnvParams, mover_phase, time):
     # The path is continuous and piecewise linear, so the position is the first keyframe
     # plus each segment's displacement times the fraction of it already travelled (1 for
     # past segments, 0 for future ones). No search and no gather: cheap under vmap.
-    frac = jnp.clip((tau - times[:, :-1]) / (times[:, 1:] - times[:, :-1]), 0.0, 1.0)  # (M, K-1)
+    frac = jnp.clip((tau - times[:, :-1]) * params.mover_rate, 0.0, 1.0)  # (M, K-1)
     x = xs[:, 0] + jnp.sum(frac * (xs[:, 1:] - xs[:, :-1]), axis=1)
     y = ys[:, 0] + jnp.sum(frac * (ys[:, 1:] - ys[:, :-1]), axis=1)
     return jnp.stack([x, y], axis=-1)
@@ -92,9 +93,20 @@ def lidar_ranges(key, params: EnvParams, pos, heading, movers):
     dist = jnp.minimum(dist, geo.ray_circles(pos, dirs, movers, params.mover_radius))
     dist = jnp.clip(dist, params.lidar_min, params.lidar_max)
     if params.lidar_noise > 0:
-        noise = params.lidar_noise * jax.random.normal(key, dist.shape, dist.dtype)
+        noise = params.lidar_noise * _normal16(key, dist.shape[0])
         dist = jnp.clip(dist + noise, params.lidar_min, params.lidar_max)
     return dist
+
+
+def _normal16(key, n):
+    """``n`` standard normals from 16 random bits each (inverse CDF).
+
+    Half the PRNG work of ``jax.random.normal``, whose 32-bit draws were the largest cost
+    of a batched step. The tails stop at |z| = 4.4 (4.4 cm at the default noise)."""
+    words = jax.random.bits(key, ((n + 1) // 2,), jnp.uint32)
+    halves = jnp.concatenate([words & 0xFFFF, words >> 16])[:n]
+    u = (halves.astype(jnp.float32) + 0.5) * (2.0 / 65536.0) - 1.0
+    return jnp.sqrt(2.0) * jax.scipy.special.erfinv(u)
 
 
 def goal_polar(pos, heading, goal):

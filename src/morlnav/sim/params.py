@@ -40,6 +40,7 @@ class EnvParams:
     # --- array leaves ---------------------------------------------------------------
     boxes: jax.Array  # (B, 4) rows (cx, cy, hx, hy)
     mover_times: jax.Array  # (M, K) keyframe times, padded past the period
+    mover_rate: jax.Array  # (M, K-1) 1 / segment duration (a multiply per step, not a divide)
     mover_x: jax.Array  # (M, K) keyframe x, padded with the last one
     mover_y: jax.Array  # (M, K) keyframe y, likewise
     mover_period: jax.Array  # (M,)
@@ -78,7 +79,7 @@ class EnvParams:
 # x and y are separate (M, K) arrays, not one (M, K, 2): XLA's CPU runtime runs a jitted
 # call in the calling thread only while every buffer is <= 512 bytes, and a single env
 # step was ~3x slower on 2 cores once stage B's (6, 12, 2) keyframes crossed that line.
-_ARRAY_FIELDS = ["boxes", "mover_times", "mover_x", "mover_y", "mover_period", "mover_radius"]
+_ARRAY_FIELDS = ["boxes", "mover_times", "mover_rate", "mover_x", "mover_y", "mover_period", "mover_radius"]
 jax.tree_util.register_dataclass(
     EnvParams,
     data_fields=_ARRAY_FIELDS,
@@ -147,6 +148,7 @@ def make_params(
     return EnvParams(
         boxes=jnp.asarray(boxes),
         mover_times=jnp.asarray(times),
+        mover_rate=jnp.asarray(1.0 / np.diff(times, axis=1)),
         mover_x=jnp.asarray(xs),
         mover_y=jnp.asarray(ys),
         mover_period=jnp.asarray(period),
