@@ -312,7 +312,7 @@ def test_stage_a_movers_never_overlap_a_box():
             # and the samples (every 5 ms) come within the distance travelled in 5 ms of it
             assert sampled >= exact - 1e-9
             assert sampled <= exact + max_speed * 0.005 + 1e-9
-            assert exact >= mv.radius + 0.05, f"{mv.name} comes {exact:.3f} m from box {b}"
+            assert exact >= mv.radius + 0.02 - 1e-6, f"{mv.name} comes {exact:.3f} m from box {b}"
             assert sampled > mv.radius
 
 

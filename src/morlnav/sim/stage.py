@@ -112,6 +112,14 @@ def _check_keys(obj, allowed: set[str], required: set[str], where: str, src: str
         raise StageError(f"{src}: missing field '{prefix}{missing[0]}'")
 
 
+def _list_field(data: dict, key: str, src: str) -> list:
+    """An optional list field (missing or null: empty)."""
+    value = data.get(key) or []
+    if not isinstance(value, list):
+        raise StageError(f"{src}: field '{key}' must be a list")
+    return value
+
+
 def stage_from_dict(data, source: str = "<memory>") -> Stage:
     """Validate a parsed stage mapping and build a :class:`Stage`.
 
@@ -128,10 +136,7 @@ def stage_from_dict(data, source: str = "<memory>") -> Stage:
     half = _number(data.get("arena_half_width", 2.35), "arena_half_width", src, positive=True)
 
     boxes = []
-    raw_boxes = data.get("static_boxes") or []
-    if not isinstance(raw_boxes, list):
-        raise StageError(f"{src}: field 'static_boxes' must be a list")
-    for i, b in enumerate(raw_boxes):
+    for i, b in enumerate(_list_field(data, "static_boxes", src)):
         where = f"static_boxes[{i}]"
         _check_keys(b, _BOX_KEYS, _BOX_KEYS, where, src)
         c = _pair(b["center"], f"{where}.center", src)
@@ -141,10 +146,7 @@ def stage_from_dict(data, source: str = "<memory>") -> Stage:
         boxes.append(Box(c, h))
 
     movers = []
-    raw_movers = data.get("movers") or []
-    if not isinstance(raw_movers, list):
-        raise StageError(f"{src}: field 'movers' must be a list")
-    for i, m in enumerate(raw_movers):
+    for i, m in enumerate(_list_field(data, "movers", src)):
         where = f"movers[{i}]"
         _check_keys(m, _MOVER_KEYS, {"radius", "period", "keyframes"}, where, src)
         radius = _number(m["radius"], f"{where}.radius", src, positive=True)

@@ -1,18 +1,17 @@
 # Stage A of the paper: three non-moving obstacles that block key pathways, plus four
 # moving ones. The paper ships no world for it; this is our design (docs/STAGES.md):
-# two boxes close the passages along the top and bottom walls between the quadrants, a
-# third stands between the left quadrants, and the movers are the stage-B loops mover1,
-# mover3, mover4 and mover6, which never come within 0.05 m of a box (tests prove it).
+# three free-standing boxes on the crossings between the quadrants, and stage B's loops
+# mover1-mover4, which never come within 0.02 m of a box (tests/test_stages.py proves it).
 name: A
 description: three static boxes between the quadrants and four moving cylinders (paper stage A)
 arena_half_width: 2.35
 static_boxes:
-  # top wall, between the two upper quadrants (0.10 m gap to the wall: closed)
-  - {center: [-0.1, 1.75], half_size: [0.6, 0.5]}
-  # bottom wall, between the two lower quadrants (0.15 m gap to the wall: closed)
-  - {center: [-0.05, -1.95], half_size: [0.55, 0.25]}
-  # free-standing, between the two left quadrants
-  - {center: [-1.2, -0.1], half_size: [0.15, 0.45]}
+  # between the two right quadrants
+  - {center: [1.1, 0.6], half_size: [0.3, 0.2]}
+  # at the centre, where the four quadrants meet
+  - {center: [0.2, -0.1], half_size: [0.2, 0.2]}
+  # between the two left quadrants
+  - {center: [-1.1, -0.2], half_size: [0.2, 0.4]}
 movers:
   - name: mover1
     radius: 0.16
@@ -26,6 +25,22 @@ movers:
       [130, 1.5, 1],
       [140, 2, 2],
       [160, 2, 2]]
+  - name: mover2
+    radius: 0.16
+    period: 140.0
+    keyframes:
+      [[0, -2, -2],
+      [10, -1.3, -1.8],
+      [40, 0.5, 1.5],
+      [55, -1.7, 1.5],
+      [85, 1.5, -0.2],
+      [100, 1.5, -2],
+      [110, 0, -1.5],
+      [115, -0.5, -1],
+      [120, -1, -1.5],
+      [125, -1.5, -1.9],
+      [130, -2, -2],
+      [140, -2, -2]]
   - name: mover3
     radius: 0.16
     period: 165.0
@@ -53,16 +68,3 @@ movers:
       [130, -2, -1.2],
       [150, 0, -0.7],
       [170, -2, 2]]
-  - name: mover6
-    radius: 0.16
-    period: 170.0
-    keyframes:
-      [[0, 2, 0],
-      [10, 1, 0],
-      [40, 1, 2],
-      [55, 0.5, 0],
-      [85, 2, 2],
-      [120, -2, -1.8],
-      [130, -1, -1.8],
-      [145, -0.5, 1],
-      [170, 2, 0]]
