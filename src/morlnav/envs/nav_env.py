@@ -70,6 +70,17 @@ def to_normalised_action(action, discrete: bool) -> np.ndarray:
     return arr
 
 
+def state_frame(params, flat_state, obs=None, size: int = 480, trail=None) -> np.ndarray:
+    """A top-down RGB frame of a flat state (``jitted`` layout), with the LiDAR rays of
+    ``obs`` when given."""
+    s = jitted.unflatten_state(flat_state, params.n_movers)
+    movers = np.asarray(core.mover_positions(params, s.mover_phase, s.time))
+    ranges = None if obs is None else obs[:params.n_beams] * params.lidar_max
+    return draw_frame(params.arena_half_width, np.asarray(params.boxes), movers, np.asarray(params.mover_radius),
+                      s.pos, float(s.heading), s.goal, ranges, goal_threshold=params.goal_threshold,
+                      size=size, trail=trail)
+
+
 class NavEnv(gym.Env):
     """TurtleBot3 navigation with a 40-beam LiDAR, as a Gymnasium environment.
 
@@ -168,27 +179,18 @@ class NavEnv(gym.Env):
         """The current simulator state as NumPy values (pose, goal, time, movers...)."""
         if self._flat_state is None:
             raise RuntimeError("call reset() first")
-        f = self._flat_state
-        m = self.params.n_movers
-        return {
-            "pos": f[0:2].copy(), "heading": float(f[2]), "goal": f[3:5].copy(),
-            "initial_goal_distance": float(f[5]), "mover_phase": f[6:6 + m].copy(),
-            "time": float(f[6 + m]), "steps": int(f[7 + m]), "prev_action": f[8 + m:10 + m].copy(),
-        }
+        return jitted.unflatten_state(self._flat_state, self.params.n_movers)._asdict()
 
     def mover_positions(self) -> np.ndarray:
         """Mover centres (M, 2) at the current simulated time."""
         s = self.state_dict()
-        return np.asarray(core.mover_positions(self.params, s["mover_phase"], np.float32(s["time"])))
+        return np.asarray(core.mover_positions(self.params, s["mover_phase"], s["time"]))
 
     def frame(self, size: int = 480) -> np.ndarray:
         """A top-down RGB frame of the current state."""
-        s = self.state_dict()
-        ranges = None if self._last_obs is None else self._last_obs[:self.params.n_beams] * self.params.lidar_max
-        return draw_frame(self.params.arena_half_width, np.asarray(self.params.boxes),
-                          self.mover_positions(), np.asarray(self.params.mover_radius),
-                          s["pos"], s["heading"], s["goal"], ranges,
-                          goal_threshold=self.params.goal_threshold, size=size, trail=self._trail)
+        if self._flat_state is None:
+            raise RuntimeError("call reset() first")
+        return state_frame(self.params, self._flat_state, self._last_obs, size=size, trail=self._trail)
 
     def _reset_with_options(self, out, options):
         allowed = {"start", "goal", "heading", "mover_phase"}

@@ -23,9 +23,8 @@ from morlnav.envs.nav_env import (
     N_DISCRETE,
     action_space,
     observation_space,
+    state_frame,
 )
-from morlnav.render.frame import draw_frame
-from morlnav.sim import core
 from morlnav.sim.outcomes import OUTCOME_NAMES
 from morlnav.sim.params import make_params
 from morlnav.sim.rewards import COMPONENT_NAMES, reward_bounds
@@ -94,15 +93,8 @@ class NavVectorEnv(gym.vector.VectorEnv):
     def render(self):
         if self.render_mode is None or self._out is None:
             return None
-        frames = []
-        m = self.params.n_movers
-        for row in self._out:
-            s = row[self._layout.state]
-            movers = np.asarray(core.mover_positions(self.params, s[6:6 + m], np.float32(s[6 + m])))
-            frames.append(draw_frame(self.params.arena_half_width, np.asarray(self.params.boxes), movers,
-                                     np.asarray(self.params.mover_radius), s[0:2], float(s[2]), s[3:5],
-                                     row[self._layout.obs][:self.params.n_beams] * self.params.lidar_max,
-                                     goal_threshold=self.params.goal_threshold))
+        lay = self._layout
+        frames = [state_frame(self.params, row[lay.state], row[lay.obs]) for row in self._out]
         return tuple(frames)
 
     # ------------------------------------------------------------------ helpers
