@@ -200,7 +200,7 @@ def reset(key, params: EnvParams):
         steps=jnp.int32(0),
         prev_action=jnp.array(REST_ACTION, jnp.float32),
     )
-    return observation(k_obs, params, state), state
+    return observation(k_obs, params, state, movers), state
 
 
 def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.0, steps=0,
