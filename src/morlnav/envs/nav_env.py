@@ -49,22 +49,25 @@ def action_space(discrete: bool) -> gym.spaces.Space:
     return gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
 
 
-def to_normalised_action(action, discrete: bool) -> np.ndarray:
-    """Validate a user action and return the normalised continuous action (float32 (2,)).
+def to_normalised_action(action, discrete: bool, num_envs: int | None = None) -> np.ndarray:
+    """Validate a user action and return the normalised continuous action, float32 ``(2,)``
+    (or ``(num_envs, 2)`` for a batch of actions).
 
     Continuous actions outside [-1, 1] are clipped (by the simulator, which clips every
     action); NaN raises ``ValueError``; a discrete action must be an integer in [0, 5).
     """
+    lead = () if num_envs is None else (num_envs,)
     if discrete:
-        arr = np.asarray(action)
-        if arr.shape != () or not np.issubdtype(arr.dtype, np.integer) or not 0 <= int(arr) < N_DISCRETE:
-            raise ValueError(
-                f"discrete action must be an integer in [0, {N_DISCRETE}), got {action!r}"
-            )
-        return DISCRETE_ACTIONS[int(arr)]
+        idx = np.asarray(action)
+        if (idx.shape != lead or not np.issubdtype(idx.dtype, np.integer)
+                or (idx < 0).any() or (idx >= N_DISCRETE).any()):
+            what = "an integer" if num_envs is None else f"{num_envs} integers"
+            raise ValueError(f"discrete action must be {what} in [0, {N_DISCRETE}), got {action!r}")
+        return DISCRETE_ACTIONS[idx]
     arr = np.asarray(action, dtype=np.float32)
-    if arr.shape != (2,):
-        raise ValueError(f"continuous action must have shape (2,) (a0, a1 in [-1, 1]), got shape {arr.shape}")
+    if arr.shape != lead + (2,):
+        raise ValueError(f"continuous action must have shape {lead + (2,)} (a0, a1 in [-1, 1]), "
+                         f"got shape {arr.shape}")
     if np.isnan(arr).any():
         raise ValueError(f"action contains NaN: {action!r}; actions must be numbers in [-1, 1]")
     return arr

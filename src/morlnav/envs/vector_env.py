@@ -19,11 +19,10 @@ from gymnasium.vector.utils import batch_space
 
 from morlnav.envs import jitted
 from morlnav.envs.nav_env import (
-    DISCRETE_ACTIONS,
-    N_DISCRETE,
     action_space,
     observation_space,
     state_frame,
+    to_normalised_action,
 )
 from morlnav.sim.outcomes import OUTCOME_NAMES
 from morlnav.sim.params import make_params
@@ -82,7 +81,7 @@ class NavVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         if self._out is None:
             raise RuntimeError("call reset() before step()")
-        a = self._normalise(actions)
+        a = to_normalised_action(actions, self.discrete, self.num_envs)
         lay = self._layout
         self._out = np.asarray(jitted.vector_step_flat(
             self.params, self._out[:, lay.key], self._out[:, lay.state], a, self._needs_reset))
@@ -98,22 +97,6 @@ class NavVectorEnv(gym.vector.VectorEnv):
         return tuple(frames)
 
     # ------------------------------------------------------------------ helpers
-
-    def _normalise(self, actions) -> np.ndarray:
-        if self.discrete:
-            idx = np.asarray(actions)
-            if idx.shape != (self.num_envs,) or not np.issubdtype(idx.dtype, np.integer):
-                raise ValueError(f"discrete actions must be {self.num_envs} integers in [0, {N_DISCRETE}), "
-                                 f"got {actions!r}")
-            if (idx < 0).any() or (idx >= N_DISCRETE).any():
-                raise ValueError(f"discrete actions must be integers in [0, {N_DISCRETE}), got {idx.tolist()}")
-            return DISCRETE_ACTIONS[idx]
-        a = np.asarray(actions, dtype=np.float32)
-        if a.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        if np.isnan(a).any():
-            raise ValueError("actions contain NaN; actions must be numbers in [-1, 1]")
-        return np.clip(a, -1.0, 1.0)
 
     def _unpack(self):
         out, lay = self._out, self._layout
