@@ -33,12 +33,17 @@ OBSTACLE_PENALTY = -20.0
 STEP_PENALTY = -1.0
 
 
+def variant_scales(variant: str) -> tuple[float, float]:
+    """The (r_distance, r_vlinear) factors of a reward variant: the two places they differ."""
+    if variant not in ("paper", "reference"):
+        raise ValueError(f"reward variant must be 'paper' or 'reference'; got {variant!r}")
+    return (0.5, 2.0) if variant == "paper" else (1.0, 1.0)
+
+
 def reward_terms(variant, v, omega, goal_angle, goal_distance, initial_goal_distance,
                  min_obstacle_dist, outcome, obstacle_penalty_distance=0.22, v_max=0.22):
     """The individual reward terms (a dict of arrays) for one step."""
-    if variant not in ("paper", "reference"):
-        raise ValueError(f"reward variant must be 'paper' or 'reference'; got {variant!r}")
-    distance_scale, vlinear_scale = (0.5, 2.0) if variant == "paper" else (1.0, 1.0)
+    distance_scale, vlinear_scale = variant_scales(variant)
     d0 = initial_goal_distance
     return {
         "r_yaw": -jnp.abs(goal_angle),
@@ -73,7 +78,7 @@ def scalar_reward(vector):
 
 def reward_bounds(variant: str, v_max: float = 0.22, w_max: float = 2.0):
     """Per-component (low, high) bounds of the vector reward, as two lists."""
-    distance_scale, vlinear_scale = (0.5, 2.0) if variant == "paper" else (1.0, 1.0)
+    distance_scale, vlinear_scale = variant_scales(variant)
     low = [
         -distance_scale,
         OBSTACLE_PENALTY + COLLISION_PENALTY,
