@@ -1,8 +1,9 @@
 """The ``morlnav`` command line.
 
-Commands: ``render`` (record episodes of a policy to a GIF or MP4) and ``stages`` (list
-the shipped stages and draw each one). Bad input ends with exit code 2 and one line
-``error: ...`` on stderr.
+Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eval``,
+``plot``, ``render`` (record episodes of a scripted policy to a GIF or MP4) and ``stages``
+(list the shipped stages and draw each one). Bad input ends with exit code 2 and one line
+``error: ...`` on stderr; nothing already written is lost.
 """
 
 from __future__ import annotations
@@ -122,6 +123,137 @@ def stages(
         path = out / f"{name}.png"
         canvas.image.save(path)
         console.print(f"wrote {escape(str(path))}")
+
+
+# ----------------------------------------------------------------------------- learning
+
+
+def _parse_seeds(seed: int, seeds: str | None) -> list[int]:
+    if seeds is None:
+        return [seed]
+    try:
+        out = [int(s) for s in seeds.split(",") if s.strip()]
+    except ValueError:
+        _fail(f"--seeds must be comma-separated integers, e.g. 0,1,2; got {seeds!r}")
+    if not out:
+        _fail(f"--seeds must list at least one seed; got {seeds!r}")
+    return out
+
+
+@app.command()
+def train(
+    algo: Annotated[str, typer.Option(help="Algorithm: dqn, ddpg or td3.")],
+    out: Annotated[Path, typer.Option(help="Run directory (config.yaml, episodes.csv, tb/, checkpoints/).")],
+    stage: Annotated[str, typer.Option(help="Shipped stage name or path to a stage YAML.")] = "B",
+    episodes: Annotated[int, typer.Option(help="Episodes to train (per seed).")] = 4000,
+    seed: Annotated[int, typer.Option(help="Seed (ignored when --seeds is given).")] = 0,
+    seeds: Annotated[str | None, typer.Option(help="Several seeds trained at once with vmap, e.g. 0,1,2.")] = None,
+    preset: Annotated[str, typer.Option(help="Settings: reference (SPEC §4) or tuned.")] = "tuned",
+    set_: Annotated[list[str] | None,
+                    typer.Option("--set", help="Override a setting: key=value, e.g. agent.lr=1e-3.")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the run in --out from its newest checkpoint.")] = False,
+    force: Annotated[bool, typer.Option(help="Replace an existing run in --out.")] = False,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+) -> None:
+    """Train an agent, episode by episode, as in the paper."""
+    from morlnav.train.checkpoint import CheckpointError
+    from morlnav.train.config import ConfigError, build_config, parse_set
+    from morlnav.train.runner import train as run_training
+
+    try:
+        cfg = build_config(algo, stage, preset=preset, episodes=episodes, seeds=_parse_seeds(seed, seeds),
+                           settings=parse_set(set_ or []))
+        run_training(cfg, out, resume=resume, force=force, progress=progress)
+    except (ConfigError, CheckpointError) as exc:
+        _fail(str(exc))
+    _console().print(f"trained {cfg.algo} on {cfg.env.stage}: {escape(str(out / 'episodes.csv'))}")
+
+
+@app.command(name="eval")
+def eval_(
+    run_dir: Annotated[Path, typer.Argument(help="A training run directory.")],
+    episodes: Annotated[int, typer.Option(help="Episodes of the fixed suite (per seed).")] = 100,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the summary as JSON here.")] = None,
+    render_out: Annotated[Path | None, typer.Option("--render", help="Also record episodes to a GIF/MP4.")] = None,
+    render_episodes: Annotated[int, typer.Option(help="Episodes to record with --render.")] = 3,
+    stage: Annotated[str | None, typer.Option(help="Evaluate on another stage than the trained one.")] = None,
+) -> None:
+    """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise)."""
+    from morlnav.evaluate.run import evaluate_run, render_run
+    from morlnav.evaluate.suite import format_table
+    from morlnav.sim.stage import StageError
+    from morlnav.train.checkpoint import CheckpointError
+    from morlnav.train.config import ConfigError
+
+    console = _console()
+    try:
+        summary = evaluate_run(run_dir, episodes, stage=stage, json_out=json_out)
+        console.print(format_table(summary))
+        if json_out is not None:
+            console.print(f"wrote {escape(str(json_out))}")
+        if render_out is not None:
+            path, _ = render_run(run_dir, render_out, render_episodes, stage=stage)
+            console.print(f"wrote {escape(str(path))}")
+    except (ConfigError, CheckpointError, StageError, ValueError, OSError) as exc:
+        _fail(str(exc))
+
+
+@app.command()
+def plot(
+    run_dirs: Annotated[list[Path], typer.Argument(help="Training run directories.")],
+    out: Annotated[Path, typer.Option(help="Folder for the figures and their CSVs.")] = Path("figures"),
+    window: Annotated[int, typer.Option(help="Episodes per point (the paper: 100).")] = 100,
+) -> None:
+    """The paper's figures from your runs: reward curves, the 2x2 training panel, the four best episodes."""
+    from morlnav.report.figures import plot_runs
+
+    if window < 1:
+        _fail(f"--window must be >= 1, got {window}")
+    try:
+        paths = plot_runs(run_dirs, out, window=window)
+    except (ValueError, OSError) as exc:
+        _fail(str(exc))
+    console = _console()
+    for p in paths:
+        console.print(f"wrote {escape(str(p))}")
+
+
+DEMO_EPISODES = 400
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for the run, its evaluation and figures.")] = Path("morlnav-demo"),
+    episodes: Annotated[int, typer.Option(help="Training episodes.")] = DEMO_EPISODES,
+    seed: Annotated[int, typer.Option(help="Seed.")] = 0,
+    force: Annotated[bool, typer.Option(help="Replace an earlier demo in --out.")] = True,
+) -> None:
+    """Train TD3 (tuned) on stage B, evaluate it on the suite, plot, and say where it all is."""
+    from morlnav.evaluate.run import evaluate_run, render_run
+    from morlnav.evaluate.suite import format_table
+    from morlnav.report.figures import plot_runs
+    from morlnav.train.checkpoint import CheckpointError
+    from morlnav.train.config import ConfigError, build_config
+    from morlnav.train.runner import train as run_training
+
+    console = _console()
+    run_dir, fig_dir = out / "run", out / "figures"
+    try:
+        cfg = build_config("td3", "B", preset="tuned", episodes=episodes, seeds=[seed])
+        console.print(f"training TD3 (tuned) on stage B for {episodes} episodes ...")
+        run_training(cfg, run_dir, force=force)
+        console.print("evaluating on stage B's suite (100 episodes, no exploration noise) ...")
+        summary = evaluate_run(run_dir, 100, json_out=out / "eval.json")
+        console.print(format_table(summary))
+        figures = plot_runs([run_dir], fig_dir)
+        video, _ = render_run(run_dir, out / "episodes.gif", 3)
+    except (ConfigError, CheckpointError, ValueError, OSError) as exc:
+        _fail(str(exc))
+    console.print(f"run:        {escape(str(run_dir))} (config.yaml, episodes.csv, tb/, checkpoints/)")
+    console.print(f"evaluation: {escape(str(out / 'eval.json'))}")
+    console.print(f"figures:    {escape(str(fig_dir))} ({len(figures)} files)")
+    console.print(f"video:      {escape(str(video))}")
+    console.print(f"TensorBoard: tensorboard --logdir {escape(str(run_dir / 'tb'))}")
 
 
 def main() -> None:  # pragma: no cover - for ``python -m morlnav.cli.main``

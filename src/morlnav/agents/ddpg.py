@@ -1,0 +1,83 @@
+"""DDPG: deterministic actor, one critic, soft targets, Ornstein-Uhlenbeck exploration.
+
+Reference settings (SPEC §4): actor 44 -> 512 -> 512 -> 2 (tanh); critic with a state and
+an action branch of 256 units concatenated, then 512; Huber loss; OU noise theta 0.15,
+sigma 0.1; tau 0.003.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, scalar_rewards, uniform_continuous
+from morlnav.agents.networks import critic_apply, critic_init, mlp_apply, mlp_init, soft_update
+from morlnav.agents.noise import noisy_action
+from morlnav.sim.core import OBS_SIZE
+
+ACT_DIM = 2
+
+
+class DDPGState(NamedTuple):
+    actor: list
+    critic: dict
+    actor_target: list
+    critic_target: dict
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    noise: jax.Array  # (2,) OU state
+    updates: jax.Array  # () int32
+
+
+def td_target(cfg: AgentConfig, q_next, reward, done):
+    """``r + gamma (1 - done) Q_target(s', mu_target(s'))``."""
+    return reward + cfg.gamma * (1.0 - done) * q_next
+
+
+def make(cfg: AgentConfig) -> Agent:
+    tx = optimiser(cfg)
+
+    def actor_apply(actor, obs):
+        return mlp_apply(actor, obs, final=jnp.tanh)
+
+    def init(key):
+        k_a, k_c = jax.random.split(key)
+        actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
+        critic = critic_init(k_c, OBS_SIZE, ACT_DIM, cfg.hidden)
+        return DDPGState(actor, critic, actor, critic, tx.init(actor), tx.init(critic),
+                         jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
+
+    def explore(state, obs, key, step):
+        a, noise = noisy_action(cfg, actor_apply(state.actor, obs), state.noise, key)
+        return a, a, state._replace(noise=noise)
+
+    def critic_loss_fn(critic, state, batch):
+        q_next = critic_apply(state.critic_target, batch.next_obs, actor_apply(state.actor_target, batch.next_obs))
+        y = td_target(cfg, q_next[:, 0], scalar_rewards(cfg, batch.reward), batch.done)
+        q = critic_apply(critic, batch.obs, batch.action)[:, 0]
+        return regression_loss(cfg.critic_loss, q, jax.lax.stop_gradient(y))
+
+    def actor_loss_fn(actor, critic, batch):
+        return -jnp.mean(critic_apply(critic, batch.obs, actor_apply(actor, batch.obs)))
+
+    def update(state, batch, key):
+        del key
+        c_loss, c_grads = jax.value_and_grad(critic_loss_fn)(state.critic, state, batch)
+        c_changes, critic_opt = tx.update(c_grads, state.critic_opt, state.critic)
+        critic = optax.apply_updates(state.critic, c_changes)
+        a_loss, a_grads = jax.value_and_grad(actor_loss_fn)(state.actor, critic, batch)
+        a_changes, actor_opt = tx.update(a_grads, state.actor_opt, state.actor)
+        actor = optax.apply_updates(state.actor, a_changes)
+        new = DDPGState(actor, critic, soft_update(state.actor_target, actor, cfg.tau),
+                        soft_update(state.critic_target, critic, cfg.tau), actor_opt, critic_opt,
+                        state.noise, state.updates + 1)
+        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "actor_updated": jnp.float32(1)}
+
+    return Agent(
+        name="ddpg", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
+        random_action=uniform_continuous, episode_start=lambda s: s._replace(noise=jnp.zeros_like(s.noise)),
+        update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
+    )

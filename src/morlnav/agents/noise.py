@@ -1,0 +1,23 @@
+"""Exploration noise for the continuous agents: Ornstein-Uhlenbeck or Gaussian."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from morlnav.agents.base import AgentConfig
+
+
+def ou_step(cfg: AgentConfig, x, key):
+    """One Ornstein-Uhlenbeck step toward 0 (unit time step): ``x + theta (0 - x) + sigma N(0, 1)``."""
+    return x - cfg.ou_theta * x + cfg.ou_sigma * jax.random.normal(key, x.shape)
+
+
+def noisy_action(cfg: AgentConfig, mean_action, noise_state, key):
+    """The behaviour action, clipped to [-1, 1], and the new noise state (zeros for Gaussian)."""
+    if cfg.exploration == "ou":
+        noise_state = ou_step(cfg, noise_state, key)
+        noise = noise_state
+    else:
+        noise = cfg.noise_sigma * jax.random.normal(key, mean_action.shape)
+    return jnp.clip(mean_action + noise, -1.0, 1.0), noise_state

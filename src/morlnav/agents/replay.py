@@ -1,0 +1,69 @@
+"""A replay buffer held as device arrays: a ring of fixed capacity, pure functions.
+
+Rewards are stored as the 4-vector (goal, safety, speed, smoothness) so that single- and
+multi-objective learners share one buffer; a single-objective learner sums it (the sum is
+the scalar reward). ``done`` is the bootstrapping mask: 1 for a terminal transition.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+REWARD_DIM = 4
+
+
+class Replay(NamedTuple):
+    obs: jax.Array  # (C, obs_dim)
+    action: jax.Array  # (C, act_dim); DQN stores the action index as a float
+    reward: jax.Array  # (C, 4) reward components, raw units
+    next_obs: jax.Array  # (C, obs_dim)
+    done: jax.Array  # (C,) float 0/1
+    pos: jax.Array  # () int32, next slot to write
+    size: jax.Array  # () int32, number of valid slots
+
+
+class Batch(NamedTuple):
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    done: jax.Array
+
+
+def init(capacity: int, obs_dim: int, act_dim: int) -> Replay:
+    z = jnp.zeros
+    return Replay(z((capacity, obs_dim)), z((capacity, act_dim)), z((capacity, REWARD_DIM)),
+                  z((capacity, obs_dim)), z((capacity,)), jnp.int32(0), jnp.int32(0))
+
+
+def add(buf: Replay, obs, action, reward, next_obs, done, active=True) -> Replay:
+    """Write one transition at ``pos`` (overwriting the oldest when full).
+
+    With ``active`` false the buffer is returned unchanged; the row is still written (with
+    its old contents) so that no select over the whole buffer is needed under ``vmap``.
+    """
+    capacity = buf.obs.shape[0]
+    i = buf.pos
+
+    def put(arr, row):
+        row = jnp.where(active, jnp.asarray(row, arr.dtype), arr[i])
+        return jax.lax.dynamic_update_index_in_dim(arr, row, i, 0)
+
+    return Replay(
+        obs=put(buf.obs, obs),
+        action=put(buf.action, action),
+        reward=put(buf.reward, reward),
+        next_obs=put(buf.next_obs, next_obs),
+        done=put(buf.done, done),
+        pos=jnp.where(active, (i + 1) % capacity, i).astype(jnp.int32),
+        size=jnp.where(active, jnp.minimum(buf.size + 1, capacity), buf.size).astype(jnp.int32),
+    )
+
+
+def sample(key, buf: Replay, batch_size: int) -> Batch:
+    """``batch_size`` transitions drawn uniformly, with replacement, from the valid slots."""
+    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
+    return Batch(buf.obs[idx], buf.action[idx], buf.reward[idx], buf.next_obs[idx], buf.done[idx])

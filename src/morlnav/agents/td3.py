@@ -1,0 +1,103 @@
+"""TD3: DDPG with twin critics, target-policy smoothing and a delayed actor.
+
+Reference settings (SPEC §4): the DDPG networks, two critics, target noise N(0, 0.2)
+clipped to +-0.5, the actor and the targets updated every 2nd critic update.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, scalar_rewards, uniform_continuous
+from morlnav.agents.networks import critic_apply, critic_init, mlp_apply, mlp_init, soft_update
+from morlnav.agents.noise import noisy_action
+from morlnav.sim.core import OBS_SIZE
+
+ACT_DIM = 2
+
+
+class TD3State(NamedTuple):
+    actor: list
+    critics: tuple  # (critic 1, critic 2)
+    actor_target: list
+    critics_target: tuple
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    noise: jax.Array  # (2,) OU state
+    updates: jax.Array  # () int32, critic updates taken
+
+
+def smoothed_target_action(cfg: AgentConfig, target_action, key):
+    """Target-policy smoothing: ``clip(mu'(s') + clip(N(0, s), -c, c), -1, 1)``."""
+    eps = cfg.target_noise * jax.random.normal(key, target_action.shape)
+    return jnp.clip(target_action + jnp.clip(eps, -cfg.target_noise_clip, cfg.target_noise_clip), -1.0, 1.0)
+
+
+def td_target(cfg: AgentConfig, q1_next, q2_next, reward, done):
+    """Clipped double Q: ``r + gamma (1 - done) min(Q1'(s', a'), Q2'(s', a'))``."""
+    return reward + cfg.gamma * (1.0 - done) * jnp.minimum(q1_next, q2_next)
+
+
+def actor_due(cfg: AgentConfig, updates):
+    """Whether the critic update numbered ``updates`` (1-based) also updates the actor."""
+    return updates % cfg.policy_delay == 0
+
+
+def make(cfg: AgentConfig) -> Agent:
+    tx = optimiser(cfg)
+
+    def actor_apply(actor, obs):
+        return mlp_apply(actor, obs, final=jnp.tanh)
+
+    def init(key):
+        k_a, k_c1, k_c2 = jax.random.split(key, 3)
+        actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
+        critics = (critic_init(k_c1, OBS_SIZE, ACT_DIM, cfg.hidden), critic_init(k_c2, OBS_SIZE, ACT_DIM, cfg.hidden))
+        return TD3State(actor, critics, actor, critics, tx.init(actor), tx.init(critics),
+                        jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
+
+    def explore(state, obs, key, step):
+        a, noise = noisy_action(cfg, actor_apply(state.actor, obs), state.noise, key)
+        return a, a, state._replace(noise=noise)
+
+    def critic_loss_fn(critics, state, batch, key):
+        a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, batch.next_obs), key)
+        q1n = critic_apply(state.critics_target[0], batch.next_obs, a_next)[:, 0]
+        q2n = critic_apply(state.critics_target[1], batch.next_obs, a_next)[:, 0]
+        y = jax.lax.stop_gradient(td_target(cfg, q1n, q2n, scalar_rewards(cfg, batch.reward), batch.done))
+        q1 = critic_apply(critics[0], batch.obs, batch.action)[:, 0]
+        q2 = critic_apply(critics[1], batch.obs, batch.action)[:, 0]
+        return regression_loss(cfg.critic_loss, q1, y) + regression_loss(cfg.critic_loss, q2, y)
+
+    def actor_loss_fn(actor, critic1, batch):
+        return -jnp.mean(critic_apply(critic1, batch.obs, actor_apply(actor, batch.obs)))
+
+    def actor_step(state, batch):
+        a_loss, grads = jax.value_and_grad(actor_loss_fn)(state.actor, state.critics[0], batch)
+        changes, actor_opt = tx.update(grads, state.actor_opt, state.actor)
+        actor = optax.apply_updates(state.actor, changes)
+        state = state._replace(
+            actor=actor, actor_opt=actor_opt,
+            actor_target=soft_update(state.actor_target, actor, cfg.tau),
+            critics_target=soft_update(state.critics_target, state.critics, cfg.tau),
+        )
+        return state, a_loss
+
+    def update(state, batch, key):
+        c_loss, grads = jax.value_and_grad(critic_loss_fn)(state.critics, state, batch, key)
+        changes, critic_opt = tx.update(grads, state.critic_opt, state.critics)
+        state = state._replace(critics=optax.apply_updates(state.critics, changes), critic_opt=critic_opt,
+                               updates=state.updates + 1)
+        due = actor_due(cfg, state.updates)
+        state, a_loss = jax.lax.cond(due, actor_step, lambda s, b: (s, jnp.float32(jnp.nan)), state, batch)
+        return state, {"critic_loss": c_loss, "actor_loss": a_loss, "actor_updated": due.astype(jnp.float32)}
+
+    return Agent(
+        name="td3", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
+        random_action=uniform_continuous, episode_start=lambda s: s._replace(noise=jnp.zeros_like(s.noise)),
+        update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
+    )

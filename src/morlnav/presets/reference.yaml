@@ -1,0 +1,41 @@
+# The reference code's settings, exactly (SPEC §4). They learn slowly: users of the
+# reference report 8,000+ episodes without convergence.
+common:
+  agent:
+    hidden: [512, 512]
+    batch_size: 128
+    buffer_size: 1000000
+    gamma: 0.99
+    lr: 0.003
+    weight_decay: 0.01
+    max_grad_norm: 0.0
+    tau: 0.003
+    warmup_steps: 25000
+    train_every: 1
+    gradient_steps: 1
+    reward_scale: 1.0
+  train:
+    timeout_terminal: false
+dqn:
+  agent:
+    dqn_loss: mse
+    double_dqn: false
+    target_update_every: 1000
+    eps_start: 1.0
+    eps_decay: 0.9995
+    eps_end: 0.05
+ddpg:
+  agent:
+    critic_loss: huber
+    exploration: ou
+    ou_theta: 0.15
+    ou_sigma: 0.1
+td3:
+  agent:
+    critic_loss: huber
+    exploration: ou
+    ou_theta: 0.15
+    ou_sigma: 0.1
+    target_noise: 0.2
+    target_noise_clip: 0.5
+    policy_delay: 2

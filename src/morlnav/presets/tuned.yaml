@@ -1,0 +1,36 @@
+# Our settings, chosen by measured runs (docs/TUNING.md records them).
+common:
+  agent:
+    hidden: [256, 256]
+    batch_size: 128
+    buffer_size: 200000
+    gamma: 0.99
+    lr: 0.0003
+    weight_decay: 0.0
+    max_grad_norm: 10.0
+    tau: 0.005
+    warmup_steps: 5000
+    train_every: 1
+    gradient_steps: 1
+    reward_scale: 0.01
+dqn:
+  agent:
+    dqn_loss: huber
+    double_dqn: true
+    target_update_every: 1000
+    eps_start: 1.0
+    eps_decay: 0.9999
+    eps_end: 0.05
+ddpg:
+  agent:
+    critic_loss: mse
+    exploration: gaussian
+    noise_sigma: 0.2
+td3:
+  agent:
+    critic_loss: mse
+    exploration: gaussian
+    noise_sigma: 0.2
+    target_noise: 0.2
+    target_noise_clip: 0.5
+    policy_delay: 2

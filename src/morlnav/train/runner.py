@@ -1,0 +1,299 @@
+"""Training runs on disk: ``DIR/config.yaml``, ``DIR/episodes.csv``, ``DIR/tb/``, ``DIR/checkpoints/``.
+
+:func:`train` drives the compiled loop (:mod:`morlnav.train.loop`) segment by segment: a
+segment ends when every seed has completed the next multiple of ``checkpoint_every``
+episodes (or the run's total). At each segment's end the episode rows are appended to
+``episodes.csv`` (ordered by episode, then seed) and flushed to disk, and then a checkpoint
+is written. Resuming reads the newest checkpoint and drops any CSV rows after it (a run
+killed between the two writes), so no completed episode is lost or duplicated and the
+resumed run is the same, step for step, as one that never stopped.
+
+``wall_seconds`` is the wall-clock time since the run began (across resumes), at the
+step that ended the episode, interpolated within its compiled chunk; it is the one column
+that differs between two runs of the same seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+
+import morlnav
+from morlnav.agents import make_agent
+from morlnav.sim.outcomes import OUTCOME_NAMES, SUCCESS
+from morlnav.train import checkpoint as ckpt
+from morlnav.train import loop
+from morlnav.train.config import ConfigError, RunConfig, config_diff, config_from_dict
+
+CSV_COLUMNS = ("seed", "episode", "reward", "outcome", "steps", "total_steps", "sim_seconds", "wall_seconds",
+               "replay_size", "critic_loss", "actor_loss", "r_goal", "r_safety", "r_speed", "r_smoothness",
+               "path_length", "min_clearance")
+INT_COLUMNS = {"seed", "episode", "steps", "total_steps", "replay_size"}
+
+
+def env_params(cfg: RunConfig):
+    e = cfg.env
+    return morlnav.make_params(e.stage, reward=e.reward, dt=e.dt, timeout=e.timeout, lidar_noise=e.lidar_noise,
+                               random_mover_phase=e.random_mover_phase)
+
+
+@dataclass
+class Trainer:
+    """The compiled pieces of a run: agent, parameters, initial carry and chunk functions."""
+
+    cfg: RunConfig
+    agent: Any
+    params: Any
+    init: Any
+    chunk: Any
+
+    @classmethod
+    def build(cls, cfg: RunConfig) -> Trainer:
+        agent = make_agent(cfg.algo, cfg.agent)
+        params = env_params(cfg)
+        init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, cfg.agent, params, s)))
+        chunk = loop.make_chunk(agent, cfg.agent, params, cfg.train.chunk_steps, cfg.train.timeout_terminal)
+        return cls(cfg, agent, params, init, chunk)
+
+    def seeds(self):
+        return jnp.asarray(self.cfg.seeds, jnp.int32)
+
+    def template(self):
+        return jax.eval_shape(self.init, self.seeds())
+
+
+def _fmt(column: str, value) -> str:
+    if column == "outcome":
+        return OUTCOME_NAMES[int(value)]
+    if column in INT_COLUMNS:
+        return str(int(value))
+    v = float(value)
+    return "nan" if np.isnan(v) else repr(round(v, 6))
+
+
+def read_config(run_dir: Path) -> RunConfig:
+    path = run_dir / "config.yaml"
+    if not path.exists():
+        raise ConfigError(f"{run_dir} is not a training run (no config.yaml)")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path} is not valid YAML ({exc})") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} is not a morlnav run config")
+    return config_from_dict(data, where=str(path))
+
+
+def _write_config(run_dir: Path, cfg: RunConfig) -> None:
+    text = yaml.safe_dump(cfg.to_dict(), sort_keys=False)
+    ckpt.atomic_write_bytes(run_dir / "config.yaml", lambda f: f.write(text.encode()))
+
+
+def prepare_dir(run_dir: Path, cfg: RunConfig, *, resume: bool = False, force: bool = False) -> RunConfig:
+    """Make ``run_dir`` ready for ``cfg``; refuse to overwrite a different or existing run.
+
+    With ``resume`` the stored config must equal ``cfg`` except for ``episodes`` (which may
+    grow). With ``force`` an existing run there is deleted first.
+    """
+    existing = (run_dir / "config.yaml").exists()
+    if existing and force and not resume:
+        for name in ("config.yaml", "episodes.csv", "checkpoints", "tb", "eval.json"):
+            p = run_dir / name
+            shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
+        existing = False
+    if existing:
+        stored = read_config(run_dir)
+        diff = config_diff(stored.comparable(), cfg.comparable())
+        if not resume:
+            what = f"a different config ({'; '.join(diff)})" if diff else "a run"
+            raise ConfigError(f"{run_dir} already holds {what}; use --resume to continue it or --force to replace it")
+        if diff:
+            raise ConfigError(f"cannot resume {run_dir}: its config differs in {'; '.join(diff)} "
+                              "(use --force to start over)")
+    elif resume and run_dir.exists() and any(run_dir.iterdir()):
+        raise ConfigError(f"{run_dir} has no config.yaml to resume; use --force to start a run there")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _write_config(run_dir, cfg)
+    return cfg
+
+
+def _truncate_csv(path: Path, episodes: int) -> None:
+    """Keep the header and the rows of episodes <= ``episodes`` (rows written after the
+    last checkpoint are re-created by the resumed run)."""
+    if not path.exists():
+        return
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return
+    header, body = rows[0], rows[1:]
+    i = header.index("episode")
+    keep = [r for r in body if len(r) == len(header) and int(r[i]) <= episodes]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(keep)
+    ckpt.atomic_write_bytes(path, lambda f: f.write(buf.getvalue().encode()))
+
+
+class _Progress:
+    """A rich progress bar: episodes, success over the last 100, steps/s."""
+
+    def __init__(self, cfg: RunConfig, start: int, enabled: bool):
+        self.enabled = enabled
+        self.recent = deque(maxlen=100 * len(cfg.seeds))
+        if not enabled:
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.bar = Progress(TextColumn(f"{cfg.algo} {cfg.env.stage} seeds {','.join(map(str, cfg.seeds))}"),
+                            BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[stats]}"),
+                            TimeElapsedColumn(), transient=False)
+        self.task = self.bar.add_task("train", total=cfg.episodes, completed=start, stats="")
+        self.bar.start()
+
+    def update(self, episodes_done: int, rows: list[dict], steps_per_s: float) -> None:
+        self.recent.extend(r["outcome"] == SUCCESS for r in rows)
+        if self.enabled:
+            rate = np.mean(self.recent) if self.recent else 0.0
+            self.bar.update(self.task, completed=episodes_done,
+                            stats=f"success(100) {rate:5.1%}  {steps_per_s:,.0f} steps/s")
+
+    def close(self) -> None:
+        if self.enabled:
+            self.bar.stop()
+
+
+class _TensorBoard:
+    def __init__(self, run_dir: Path, cfg: RunConfig, start: int):
+        self.writers = {}
+        if not cfg.train.tensorboard:
+            return
+        from tensorboardX import SummaryWriter
+
+        # purge_step drops events after the checkpoint that a killed run had written.
+        self.writers = {s: SummaryWriter(str(run_dir / "tb" / f"seed_{s}"), purge_step=start + 1)
+                        for s in cfg.seeds}
+        self.recent = {s: deque(maxlen=100) for s in cfg.seeds}
+
+    def write(self, rows: list[dict]) -> None:
+        for r in rows:
+            w = self.writers.get(r["seed"])
+            if w is None:
+                continue
+            ep = r["episode"]
+            self.recent[r["seed"]].append(r["outcome"] == SUCCESS)
+            for name in ("reward", "steps", "critic_loss", "actor_loss", "r_goal", "r_safety", "r_speed",
+                         "r_smoothness", "path_length", "min_clearance"):
+                v = float(r[name])
+                if not np.isnan(v):
+                    w.add_scalar(f"episode/{name}", v, ep)
+            w.add_scalar("episode/success_rate_100", float(np.mean(self.recent[r["seed"]])), ep)
+
+    def close(self) -> None:
+        for w in self.writers.values():
+            w.flush()
+            w.close()
+
+
+def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: bool = False,
+          progress: bool = True) -> Path:
+    """Train ``cfg`` into ``run_dir`` (see the module docstring). Returns ``run_dir``."""
+    run_dir = Path(run_dir)
+    prepare_dir(run_dir, cfg, resume=resume, force=force)
+    trainer = Trainer.build(cfg)
+    ckpt_dir = run_dir / "checkpoints"
+    csv_path = run_dir / "episodes.csv"
+
+    record = ckpt.latest(ckpt_dir) if resume else None
+    if record is not None:
+        carries, record = ckpt.load(ckpt_dir, trainer.template())
+        carries = jax.device_put(carries)
+        done, wall_before = int(record["episodes"]), float(record.get("wall_seconds", 0.0))
+        _truncate_csv(csv_path, done)
+    else:
+        carries = trainer.init(trainer.seeds())
+        done, wall_before = 0, 0.0
+        ckpt_dir.mkdir(exist_ok=True)
+        for stale in ckpt_dir.glob("*"):
+            stale.unlink()
+        with open(csv_path, "w", newline="") as f:
+            csv.writer(f, lineterminator="\n").writerow(CSV_COLUMNS)
+    if done >= cfg.episodes:
+        return run_dir
+
+    bar = _Progress(cfg, done, progress)
+    tb = _TensorBoard(run_dir, cfg, done)
+    t_start = time.perf_counter()
+    every = cfg.train.checkpoint_every
+    try:
+        while done < cfg.episodes:
+            target = min(cfg.episodes, (done // every + 1) * every)
+            rows = []
+            while True:
+                t0 = time.perf_counter()
+                carries, records = trainer.chunk(carries, jnp.int32(target))
+                records = jax.tree.map(np.asarray, records)
+                t1 = time.perf_counter()
+                rows += _rows(cfg, records, wall_before + t0 - t_start, t1 - t0)
+                reached = int(np.min(np.asarray(carries.run.episodes)))
+                steps = int(records["valid"].shape[1]) * len(cfg.seeds)
+                bar.update(min(reached, target) if reached < target else target, [], steps / max(t1 - t0, 1e-9))
+                if reached >= target:
+                    break
+            rows.sort(key=lambda r: (r["episode"], r["seed"]))
+            with open(csv_path, "a", newline="") as f:
+                w = csv.writer(f, lineterminator="\n")
+                w.writerows([_fmt(c, r[c]) for c in CSV_COLUMNS] for r in rows)
+                f.flush()
+                os.fsync(f.fileno())
+            tb.write(rows)
+            bar.update(target, rows, steps / max(t1 - t0, 1e-9))
+            done = target
+            host = jax.tree.map(np.asarray, carries)
+            replay_rows = int(np.max(host.run.replay.size))
+            ckpt.save(ckpt_dir, done, host,
+                      {"wall_seconds": wall_before + time.perf_counter() - t_start,
+                       "total_steps": [int(x) for x in host.run.total_steps]},
+                      keep=cfg.train.keep_checkpoints, replay_rows=replay_rows)
+    finally:
+        bar.close()
+        tb.close()
+    return run_dir
+
+
+def _rows(cfg: RunConfig, records: dict[str, np.ndarray], wall_at_start: float, chunk_wall: float) -> list[dict]:
+    """The completed episodes of one chunk as dicts (one per valid (seed, step))."""
+    valid = records["valid"]
+    n_steps = valid.shape[1]
+    rows = []
+    for s_i, t_i in zip(*np.nonzero(valid), strict=True):
+        row = {name: records[name][s_i, t_i] for name in loop.RECORD_FIELDS}
+        row["seed"] = cfg.seeds[s_i]
+        row["outcome"] = int(row["outcome"])
+        row["episode"] = int(row["episode"])
+        row["wall_seconds"] = wall_at_start + chunk_wall * (t_i + 1) / n_steps
+        rows.append(row)
+    return rows
+
+
+def load_policy(run_dir: str | Path):
+    """The trained greedy policy of a run: ``(cfg, agent, policy_params)``, the parameters
+    with a leading seed axis (one per trained seed), from the newest checkpoint."""
+    run_dir = Path(run_dir)
+    cfg = read_config(run_dir)
+    trainer = Trainer.build(cfg)
+    carries, _ = ckpt.load(run_dir / "checkpoints", trainer.template())
+    return cfg, trainer.agent, jax.vmap(trainer.agent.policy_params)(carries.run.agent)
