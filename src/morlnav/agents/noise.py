@@ -14,7 +14,7 @@ def ou_step(cfg: AgentConfig, x, key):
 
 
 def noisy_action(cfg: AgentConfig, mean_action, noise_state, key):
-    """The behaviour action, clipped to [-1, 1], and the new noise state (zeros for Gaussian)."""
+    """The behaviour action, clipped to [-1, 1], and the new noise state (unchanged for Gaussian)."""
     if cfg.exploration == "ou":
         noise_state = ou_step(cfg, noise_state, key)
         noise = noise_state

@@ -1,11 +1,11 @@
 # Our settings, chosen by measured runs (docs/TUNING.md records them).
 common:
   agent:
-    hidden: [256, 256]
+    hidden: [128, 128]
     batch_size: 128
     buffer_size: 200000
     gamma: 0.99
-    lr: 0.0003
+    lr: 0.001
     weight_decay: 0.0
     max_grad_norm: 10.0
     tau: 0.005

@@ -16,6 +16,7 @@ that differs between two runs of the same seed.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import os
 import shutil
@@ -101,12 +102,15 @@ def _write_config(run_dir: Path, cfg: RunConfig) -> None:
     ckpt.atomic_write_bytes(run_dir / "config.yaml", lambda f: f.write(text.encode()))
 
 
-def prepare_dir(run_dir: Path, cfg: RunConfig, *, resume: bool = False, force: bool = False) -> RunConfig:
-    """Make ``run_dir`` ready for ``cfg``; refuse to overwrite a different or existing run.
+def prepare_dir(run_dir: Path, cfg: RunConfig, *, resume: bool = False, force: bool = False) -> None:
+    """Check that ``run_dir`` can take ``cfg``; refuse to overwrite a different or existing run.
 
     With ``resume`` the stored config must equal ``cfg`` except for ``episodes`` (which may
-    grow). With ``force`` an existing run there is deleted first.
+    grow). With ``force`` an existing run there is deleted first. Writes nothing else: the
+    caller writes ``config.yaml`` once the run can start (a failed resume changes nothing).
     """
+    if resume and force:
+        raise ConfigError("--resume and --force exclude each other: resume a run, or replace it")
     existing = (run_dir / "config.yaml").exists()
     if existing and force and not resume:
         for name in ("config.yaml", "episodes.csv", "checkpoints", "tb", "eval.json"):
@@ -125,8 +129,6 @@ def prepare_dir(run_dir: Path, cfg: RunConfig, *, resume: bool = False, force: b
     elif resume and run_dir.exists() and any(run_dir.iterdir()):
         raise ConfigError(f"{run_dir} has no config.yaml to resume; use --force to start a run there")
     run_dir.mkdir(parents=True, exist_ok=True)
-    _write_config(run_dir, cfg)
-    return cfg
 
 
 def _truncate_csv(path: Path, episodes: int) -> None:
@@ -222,8 +224,12 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         carries, record = ckpt.load(ckpt_dir, trainer.template())
         carries = jax.device_put(carries)
         done, wall_before = int(record["episodes"]), float(record.get("wall_seconds", 0.0))
+        _write_config(run_dir, cfg)
         _truncate_csv(csv_path, done)
+        for stale in ckpt_dir.glob(".*.tmp"):  # left by a write that was killed
+            stale.unlink()
     else:
+        _write_config(run_dir, cfg)
         carries = trainer.init(trainer.seeds())
         done, wall_before = 0, 0.0
         ckpt_dir.mkdir(exist_ok=True)
@@ -291,9 +297,11 @@ def _rows(cfg: RunConfig, records: dict[str, np.ndarray], wall_at_start: float, 
 
 def load_policy(run_dir: str | Path):
     """The trained greedy policy of a run: ``(cfg, agent, policy_params)``, the parameters
-    with a leading seed axis (one per trained seed), from the newest checkpoint."""
+    with a leading seed axis (one per trained seed), from the newest checkpoint;
+    ``cfg.episodes`` is the checkpoint's episode count."""
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
     trainer = Trainer.build(cfg)
-    carries, _ = ckpt.load(run_dir / "checkpoints", trainer.template())
+    carries, record = ckpt.load(run_dir / "checkpoints", trainer.template())
+    cfg = dataclasses.replace(cfg, episodes=int(record["episodes"]))  # what the policy has trained
     return cfg, trainer.agent, jax.vmap(trainer.agent.policy_params)(carries.run.agent)
