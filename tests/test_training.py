@@ -5,15 +5,12 @@ The runs are tiny (16-unit networks, 50-step episodes, a few dozen episodes) and
 between tests through module-scoped fixtures. Each config shape is compiled once: a
 persistent JAX compilation cache (in a temporary folder, unless one is configured
 already) also serves the training subprocess of the SIGKILL test, and ``Trainer.build``
-is memoised per config shape so that repeated ``train`` calls reuse the compiled
-functions instead of tracing them again (a Trainer holds only pure functions; ``episodes``
-and the seed values are runtime arguments of them).
+shares one trainer between configs that differ only in episodes and seed values.
 """
 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import os
 import shutil
@@ -117,7 +114,7 @@ def snapshot(run_dir: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module", autouse=True)
 def compile_cache(tmp_path_factory):
-    """A persistent compilation cache (shared with subprocesses) and a memoised Trainer.build."""
+    """A persistent compilation cache, shared with subprocesses."""
     configured = jax.config.jax_compilation_cache_dir
     path = configured or str(tmp_path_factory.mktemp("jax_cache"))
     saved = {name: getattr(jax.config, name) for name in (
@@ -127,21 +124,8 @@ def compile_cache(tmp_path_factory):
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
-    build = Trainer.build.__func__
-    built: dict[str, Trainer] = {}
-
-    def memo_build(cls, cfg):
-        shape = cfg.comparable()
-        shape["seeds"] = len(cfg.seeds)
-        key = json.dumps(shape, sort_keys=True)
-        if key not in built:
-            built[key] = build(cls, cfg)
-        return dataclasses.replace(built[key], cfg=cfg)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(Trainer, "build", classmethod(memo_build))
-        yield {"JAX_COMPILATION_CACHE_DIR": path, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
-               "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "-1"}
+    yield {"JAX_COMPILATION_CACHE_DIR": path, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+           "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "-1"}
     for name, value in saved.items():
         jax.config.update(name, value)
     from jax.experimental.compilation_cache import compilation_cache

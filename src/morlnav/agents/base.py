@@ -27,7 +27,8 @@ class AgentConfig:
     batch_size: int = 128
     buffer_size: int = 1_000_000
     gamma: float = 0.99
-    lr: float = 0.003  # actor and critic (AdamW)
+    lr: float = 0.003  # critic (and actor, unless actor_lr is set); AdamW
+    actor_lr: float = 0.0  # 0: the same as lr
     weight_decay: float = 0.01  # AdamW's decoupled decay (PyTorch's default)
     max_grad_norm: float = 0.0  # 0: no clipping
     tau: float = 0.003
@@ -80,12 +81,17 @@ class Agent(NamedTuple):
     greedy: Callable
 
 
-def optimiser(cfg: AgentConfig) -> optax.GradientTransformation:
-    """AdamW at ``cfg.lr``, with global-norm clipping first when ``max_grad_norm > 0``."""
-    adam = optax.adamw(cfg.lr, weight_decay=cfg.weight_decay)
+def optimiser(cfg: AgentConfig, lr: float | None = None) -> optax.GradientTransformation:
+    """AdamW at ``lr`` (default ``cfg.lr``), with global-norm clipping first when ``max_grad_norm > 0``."""
+    adam = optax.adamw(cfg.lr if lr is None else lr, weight_decay=cfg.weight_decay)
     if cfg.max_grad_norm > 0:
         return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam)
     return adam
+
+
+def actor_optimiser(cfg: AgentConfig) -> optax.GradientTransformation:
+    """The actor's optimiser: as the critic's, at ``actor_lr`` when that is set."""
+    return optimiser(cfg, cfg.actor_lr if cfg.actor_lr > 0 else cfg.lr)
 
 
 def regression_loss(kind: str, pred, target):

@@ -13,7 +13,15 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, scalar_rewards, uniform_continuous
+from morlnav.agents.base import (
+    Agent,
+    AgentConfig,
+    actor_optimiser,
+    optimiser,
+    regression_loss,
+    scalar_rewards,
+    uniform_continuous,
+)
 from morlnav.agents.networks import critic_apply, critic_init, mlp_apply, mlp_init, soft_update
 from morlnav.agents.noise import noisy_action
 from morlnav.sim.core import OBS_SIZE
@@ -39,6 +47,7 @@ def td_target(cfg: AgentConfig, q_next, reward, done):
 
 def make(cfg: AgentConfig) -> Agent:
     tx = optimiser(cfg)
+    tx_actor = actor_optimiser(cfg)
 
     def actor_apply(actor, obs):
         return mlp_apply(actor, obs, final=jnp.tanh)
@@ -47,7 +56,7 @@ def make(cfg: AgentConfig) -> Agent:
         k_a, k_c = jax.random.split(key)
         actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
         critic = critic_init(k_c, OBS_SIZE, ACT_DIM, cfg.hidden)
-        return DDPGState(actor, critic, actor, critic, tx.init(actor), tx.init(critic),
+        return DDPGState(actor, critic, actor, critic, tx_actor.init(actor), tx.init(critic),
                          jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
 
     def explore(state, obs, key, step):
@@ -69,7 +78,7 @@ def make(cfg: AgentConfig) -> Agent:
         c_changes, critic_opt = tx.update(c_grads, state.critic_opt, state.critic)
         critic = optax.apply_updates(state.critic, c_changes)
         a_loss, a_grads = jax.value_and_grad(actor_loss_fn)(state.actor, critic, batch)
-        a_changes, actor_opt = tx.update(a_grads, state.actor_opt, state.actor)
+        a_changes, actor_opt = tx_actor.update(a_grads, state.actor_opt, state.actor)
         actor = optax.apply_updates(state.actor, a_changes)
         new = DDPGState(actor, critic, soft_update(state.actor_target, actor, cfg.tau),
                         soft_update(state.critic_target, critic, cfg.tau), actor_opt, critic_opt,

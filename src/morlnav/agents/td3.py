@@ -12,7 +12,15 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, scalar_rewards, uniform_continuous
+from morlnav.agents.base import (
+    Agent,
+    AgentConfig,
+    actor_optimiser,
+    optimiser,
+    regression_loss,
+    scalar_rewards,
+    uniform_continuous,
+)
 from morlnav.agents.networks import critic_apply, critic_init, mlp_apply, mlp_init, soft_update
 from morlnav.agents.noise import noisy_action
 from morlnav.sim.core import OBS_SIZE
@@ -49,6 +57,7 @@ def actor_due(cfg: AgentConfig, updates):
 
 def make(cfg: AgentConfig) -> Agent:
     tx = optimiser(cfg)
+    tx_actor = actor_optimiser(cfg)
 
     def actor_apply(actor, obs):
         return mlp_apply(actor, obs, final=jnp.tanh)
@@ -57,7 +66,7 @@ def make(cfg: AgentConfig) -> Agent:
         k_a, k_c1, k_c2 = jax.random.split(key, 3)
         actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
         critics = (critic_init(k_c1, OBS_SIZE, ACT_DIM, cfg.hidden), critic_init(k_c2, OBS_SIZE, ACT_DIM, cfg.hidden))
-        return TD3State(actor, critics, actor, critics, tx.init(actor), tx.init(critics),
+        return TD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
                         jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
 
     def explore(state, obs, key, step):
@@ -78,7 +87,7 @@ def make(cfg: AgentConfig) -> Agent:
 
     def actor_step(state, batch):
         a_loss, grads = jax.value_and_grad(actor_loss_fn)(state.actor, state.critics[0], batch)
-        changes, actor_opt = tx.update(grads, state.actor_opt, state.actor)
+        changes, actor_opt = tx_actor.update(grads, state.actor_opt, state.actor)
         actor = optax.apply_updates(state.actor, changes)
         state = state._replace(
             actor=actor, actor_opt=actor_opt,

@@ -7,6 +7,7 @@ common:
     buffer_size: 1000000
     gamma: 0.99
     lr: 0.003
+    actor_lr: 0.0  # the same as lr
     weight_decay: 0.01
     max_grad_norm: 0.0
     tau: 0.003

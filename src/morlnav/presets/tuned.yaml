@@ -15,14 +15,16 @@ common:
     reward_scale: 0.01
 dqn:
   agent:
+    lr: 0.0003
     dqn_loss: huber
     double_dqn: true
     target_update_every: 1000
     eps_start: 1.0
-    eps_decay: 0.9999
+    eps_decay: 0.9998
     eps_end: 0.05
 ddpg:
   agent:
+    actor_lr: 0.0001
     critic_loss: mse
     exploration: gaussian
     noise_sigma: 0.2

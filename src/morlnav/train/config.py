@@ -196,6 +196,8 @@ def _validate(cfg: RunConfig) -> None:
                                ("agent.eps_decay", a.eps_decay, 0.0, 1.0)):
         if not lo <= value <= hi:
             raise ConfigError(f"{key} must be in [{lo}, {hi}]; got {value}")
+    if a.actor_lr < 0:
+        raise ConfigError(f"agent.actor_lr must be >= 0 (0: the same as agent.lr); got {a.actor_lr}")
     for key, value in (("agent.lr", a.lr), ("agent.reward_scale", a.reward_scale), ("env.dt", cfg.env.dt),
                        ("env.timeout", cfg.env.timeout)):
         if not value > 0:

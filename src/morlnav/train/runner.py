@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import os
 import shutil
@@ -45,9 +46,22 @@ INT_COLUMNS = {"seed", "episode", "steps", "total_steps", "replay_size"}
 
 
 def env_params(cfg: RunConfig):
-    e = cfg.env
+    """The simulator parameters of a run's ``env`` section."""
+    return env_params_of(cfg.env)
+
+
+def env_params_of(e):
     return morlnav.make_params(e.stage, reward=e.reward, dt=e.dt, timeout=e.timeout, lidar_noise=e.lidar_noise,
                                random_mover_phase=e.random_mover_phase)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(algo, env, agent_cfg, train_cfg):
+    agent = make_agent(algo, agent_cfg)
+    params = env_params_of(env)
+    init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, agent_cfg, params, s)))
+    chunk = loop.make_chunk(agent, agent_cfg, params, train_cfg.chunk_steps, train_cfg.timeout_terminal)
+    return agent, params, init, chunk
 
 
 @dataclass
@@ -62,10 +76,9 @@ class Trainer:
 
     @classmethod
     def build(cls, cfg: RunConfig) -> Trainer:
-        agent = make_agent(cfg.algo, cfg.agent)
-        params = env_params(cfg)
-        init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, cfg.agent, params, s)))
-        chunk = loop.make_chunk(agent, cfg.agent, params, cfg.train.chunk_steps, cfg.train.timeout_terminal)
+        """The trainer of ``cfg``; configs that differ only in ``episodes`` and the seed
+        values share one (its jitted functions compile once per process)."""
+        agent, params, init, chunk = _compiled(cfg.algo, cfg.env, cfg.agent, cfg.train)
         return cls(cfg, agent, params, init, chunk)
 
     def seeds(self):
