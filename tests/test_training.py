@@ -700,3 +700,35 @@ def test_cli_eval_and_plot_on_a_trained_run(td3_run, tmp_path):
     pngs = sorted(figs.glob("*.png"))
     assert pngs and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     assert snapshot(run_dir) == before  # eval and plot leave the run alone
+
+
+def _tensorboard_scalars(run_dir: Path) -> dict[tuple[str, int], float]:
+    """(tag, step) -> value from the TFRecord event files under ``run_dir`` (read by hand:
+    8-byte length, 4-byte CRC, an Event protobuf, 4-byte CRC)."""
+    from tensorboardX.proto.event_pb2 import Event
+
+    out = {}
+    for path in sorted(run_dir.rglob("events.out.tfevents.*")):
+        data = path.read_bytes()
+        i = 0
+        while i < len(data):
+            n = int.from_bytes(data[i:i + 8], "little")
+            event = Event.FromString(data[i + 12:i + 12 + n])
+            i += 12 + n + 4
+            for v in event.summary.value:
+                out[(v.tag, event.step)] = v.simple_value
+    return out
+
+
+def test_tensorboard_scalars_match_the_csv(tmp_path):
+    cfg = td3_cfg(4, **{"train.tensorboard": True})
+    train(cfg, tmp_path / "run", progress=False)
+    scalars = _tensorboard_scalars(tmp_path / "run" / "tb" / "seed_0")
+    rows = read_rows(tmp_path / "run")
+    assert len(rows) == 4
+    for r in rows:
+        ep = int(r["episode"])
+        assert scalars[("episode/reward", ep)] == pytest.approx(float(r["reward"]), rel=1e-5)
+        assert scalars[("episode/min_clearance", ep)] == pytest.approx(float(r["min_clearance"]), rel=1e-5)
+    successes = np.cumsum([r["outcome"] == "SUCCESS" for r in rows]) / np.arange(1, 5)
+    assert [scalars[("episode/success_rate_100", e)] for e in range(1, 5)] == pytest.approx(successes)

@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
     AgentConfig,
@@ -22,8 +23,7 @@ from morlnav.agents.base import (
     scalar_rewards,
     uniform_continuous,
 )
-from morlnav.agents.networks import critic_apply, critic_init, mlp_apply, mlp_init, soft_update
-from morlnav.agents.noise import noisy_action
+from morlnav.agents.networks import actor_apply, critic_apply, critic_init, mlp_init, soft_update
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
@@ -49,9 +49,6 @@ def make(cfg: AgentConfig) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
-    def actor_apply(actor, obs):
-        return mlp_apply(actor, obs, final=jnp.tanh)
-
     def init(key):
         k_a, k_c = jax.random.split(key)
         actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
@@ -60,8 +57,7 @@ def make(cfg: AgentConfig) -> Agent:
                          jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
 
     def explore(state, obs, key, step):
-        a, noise = noisy_action(cfg, actor_apply(state.actor, obs), state.noise, key)
-        return a, a, state._replace(noise=noise)
+        return noise.explore(cfg, state, obs, key)
 
     def critic_loss_fn(critic, state, batch):
         q_next = critic_apply(state.critic_target, batch.next_obs, actor_apply(state.actor_target, batch.next_obs))
@@ -87,6 +83,6 @@ def make(cfg: AgentConfig) -> Agent:
 
     return Agent(
         name="ddpg", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
-        random_action=uniform_continuous, episode_start=lambda s: s._replace(noise=jnp.zeros_like(s.noise)),
+        random_action=uniform_continuous, episode_start=noise.restart,
         update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
     )

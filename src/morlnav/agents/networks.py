@@ -37,6 +37,11 @@ def mlp_apply(layers, x, final=None):
     return final(x) if final is not None else x
 
 
+def actor_apply(actor, obs):
+    """The deterministic actor of DDPG and TD3: an MLP with tanh outputs in [-1, 1]."""
+    return mlp_apply(actor, obs, final=jnp.tanh)
+
+
 def critic_init(key, obs_dim: int, act_dim: int, hidden: Sequence[int], out_dim: int = 1):
     """The reference critic: a state branch and an action branch of ``hidden[0] // 2``
     units each, concatenated, then the remaining hidden layers and the output."""

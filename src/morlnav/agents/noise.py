@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from morlnav.agents.base import AgentConfig
+from morlnav.agents.networks import actor_apply
 
 
 def ou_step(cfg: AgentConfig, x, key):
@@ -21,3 +22,15 @@ def noisy_action(cfg: AgentConfig, mean_action, noise_state, key):
     else:
         noise = cfg.noise_sigma * jax.random.normal(key, mean_action.shape)
     return jnp.clip(mean_action + noise, -1.0, 1.0), noise_state
+
+
+def explore(cfg: AgentConfig, state, obs, key):
+    """The behaviour policy of an actor-critic state with ``actor`` and ``noise`` fields:
+    ``(env_action, stored_action, state)``."""
+    a, noise = noisy_action(cfg, actor_apply(state.actor, obs), state.noise, key)
+    return a, a, state._replace(noise=noise)
+
+
+def restart(state):
+    """A new episode: the OU process starts again from 0."""
+    return state._replace(noise=jnp.zeros_like(state.noise))

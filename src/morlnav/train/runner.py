@@ -56,11 +56,11 @@ def env_params_of(e):
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(algo, env, agent_cfg, train_cfg):
+def _compiled(algo, env, agent_cfg, chunk_steps, timeout_terminal):
     agent = make_agent(algo, agent_cfg)
     params = env_params_of(env)
     init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, agent_cfg, params, s)))
-    chunk = loop.make_chunk(agent, agent_cfg, params, train_cfg.chunk_steps, train_cfg.timeout_terminal)
+    chunk = loop.make_chunk(agent, agent_cfg, params, chunk_steps, timeout_terminal)
     return agent, params, init, chunk
 
 
@@ -78,7 +78,8 @@ class Trainer:
     def build(cls, cfg: RunConfig) -> Trainer:
         """The trainer of ``cfg``; configs that differ only in ``episodes`` and the seed
         values share one (its jitted functions compile once per process)."""
-        agent, params, init, chunk = _compiled(cfg.algo, cfg.env, cfg.agent, cfg.train)
+        agent, params, init, chunk = _compiled(cfg.algo, cfg.env, cfg.agent, cfg.train.chunk_steps,
+                                               cfg.train.timeout_terminal)
         return cls(cfg, agent, params, init, chunk)
 
     def seeds(self):
@@ -263,13 +264,14 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
             rows = []
             while True:
                 t0 = time.perf_counter()
+                steps_before = int(np.sum(np.asarray(carries.run.total_steps)))
                 carries, records = trainer.chunk(carries, jnp.int32(target))
                 records = jax.tree.map(np.asarray, records)
                 t1 = time.perf_counter()
                 rows += _rows(cfg, records, wall_before + t0 - t_start, t1 - t0)
                 reached = int(np.min(np.asarray(carries.run.episodes)))
-                steps = int(records["valid"].shape[1]) * len(cfg.seeds)
-                bar.update(min(reached, target) if reached < target else target, [], steps / max(t1 - t0, 1e-9))
+                rate = (int(np.sum(np.asarray(carries.run.total_steps))) - steps_before) / max(t1 - t0, 1e-9)
+                bar.update(min(reached, target), [], rate)
                 if reached >= target:
                     break
             rows.sort(key=lambda r: (r["episode"], r["seed"]))
@@ -279,7 +281,7 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
                 f.flush()
                 os.fsync(f.fileno())
             tb.write(rows)
-            bar.update(target, rows, steps / max(t1 - t0, 1e-9))
+            bar.update(target, rows, rate)
             done = target
             host = jax.tree.map(np.asarray, carries)
             replay_rows = int(np.max(host.run.replay.size))
