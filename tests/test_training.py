@@ -487,19 +487,19 @@ def test_failed_latest_write_keeps_the_previous_checkpoint(td3_run, tmp_path, mo
     shutil.copytree(straight, run_dir)
     ckpt_dir = run_dir / "checkpoints"
     before = {p.name: p.read_bytes() for p in ckpt_dir.iterdir()}
-    write = ckpt.atomic_write_bytes
+    write = ckpt.atomic_write
 
-    def crash_on_latest(path, callback):
+    def crash_on_latest(path, callback, **kwargs):
         if path.name != ckpt.LATEST:
-            return write(path, callback)
+            return write(path, callback, **kwargs)
 
         def half_written(f):
             f.write(b'{"file": "ckpt-')
             raise OSError("crash while writing latest.json (simulated)")
 
-        return write(path, half_written)
+        return write(path, half_written, **kwargs)
 
-    monkeypatch.setattr(ckpt, "atomic_write_bytes", crash_on_latest)
+    monkeypatch.setattr(ckpt, "atomic_write", crash_on_latest)
     with pytest.raises(OSError, match="simulated"):
         ckpt.save(ckpt_dir, 99, in_memory, {"wall_seconds": 1.0}, replay_rows=cfg.agent.buffer_size)
     monkeypatch.undo()

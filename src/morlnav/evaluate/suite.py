@@ -31,8 +31,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
-import tempfile
 import zlib
 from collections.abc import Callable
 from pathlib import Path
@@ -42,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 from rich.table import Table
 
+from morlnav.files import atomic_write
 from morlnav.sim import core
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, SUCCESS, TIMEOUT
 from morlnav.sim.params import EnvParams
@@ -392,17 +391,5 @@ def _sanitize(obj):
 
 def write_json(summary: dict, path: str | Path) -> Path:
     """Write ``summary`` as strict JSON (NaN as null), atomically: a temp file, then ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(_sanitize(summary), indent=2, allow_nan=False)
-    # The temp file sits next to the target so os.replace stays on one file system.
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text + "\n")
-        os.chmod(tmp, 0o644)  # mkstemp makes it owner-only
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda f: f.write((text + "\n").encode()))

@@ -9,13 +9,13 @@ renamed at the end), so a failed run never leaves a half-written video behind.
 from __future__ import annotations
 
 import copy
-import os
-import uuid
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from morlnav.files import atomic_path
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
@@ -77,10 +77,7 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10)
     if not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
         raise ValueError(f"fps must be a number > 0, got {fps!r}")
     data = _as_frames(frames)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # A fresh hidden name next to the target (not mkstemp: its 0600 mode would stick).
-    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp{suffix}"
-    try:
+    with atomic_path(path) as tmp:
         if suffix == ".gif":
             import imageio.v3 as iio
 
@@ -93,10 +90,6 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10)
                 warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
                                         category=RuntimeWarning)
                 _write_mp4(iio2, tmp, data, fps)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 

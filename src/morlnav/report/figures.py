@@ -23,7 +23,6 @@ import io
 import json
 import os
 import re
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from importlib.resources import files
@@ -32,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 from matplotlib.figure import Figure
+
+from morlnav.files import atomic_write
 
 OUTCOMES = ("SUCCESS", "COLLISION_WALL", "COLLISION_OBSTACLE", "TIMEOUT")
 OUTCOME_COLORS = {"SUCCESS": "tab:green", "COLLISION_WALL": "tab:red", "COLLISION_OBSTACLE": "tab:orange",
@@ -379,26 +380,12 @@ def plot_runs(run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike,
     return written + [table, table.with_suffix(".md")]
 
 
-def _atomic(path: Path, write) -> Path:
-    """Call ``write(fh)`` on a temporary file beside ``path``, then move it into place (readers never see half)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def _save_figure(fig: Figure, path: Path) -> Path:
-    return _atomic(path, lambda fh: fig.savefig(fh, format="png"))
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
 
 
 def _write_text(path: Path, text: str) -> Path:
-    return _atomic(path, lambda fh: fh.write(text.encode()))
+    return atomic_write(path, lambda fh: fh.write(text.encode()))
 
 
 def _write_csv(path: Path, header: list[str], rows: list[list]) -> Path:

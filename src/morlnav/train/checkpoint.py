@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
+
+from morlnav.files import atomic_write
 
 LATEST = "latest.json"
 
@@ -32,26 +32,6 @@ def _sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def atomic_write_bytes(path: Path, write) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, fsync, rename onto ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
 
 
 def _leaves_with_paths(tree) -> list[tuple[str, np.ndarray]]:
@@ -73,9 +53,9 @@ def save(ckpt_dir: Path, episodes: int, carry, meta: dict[str, Any], keep: int =
             x = x[:, :replay_rows]  # leading axis: seeds
         arrays[f"leaf{i:04d}"] = x
     path = ckpt_dir / f"ckpt-{episodes:08d}.npz"
-    atomic_write_bytes(path, lambda f: np.savez(f, **arrays))
+    atomic_write(path, lambda f: np.savez(f, **arrays), durable=True)
     record = {"file": path.name, "sha256": _sha256(path), "episodes": episodes, **meta}
-    atomic_write_bytes(ckpt_dir / LATEST, lambda f: f.write(json.dumps(record, indent=1).encode()))
+    atomic_write(ckpt_dir / LATEST, lambda f: f.write(json.dumps(record, indent=1).encode()), durable=True)
     old = sorted(ckpt_dir.glob("ckpt-*.npz"))
     for stale in old[:-keep] if keep > 0 else []:
         if stale.name != path.name:

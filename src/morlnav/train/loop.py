@@ -1,10 +1,12 @@
 """The compiled training loop: one environment per seed, ``lax.scan`` over steps.
 
-Everything a seed's training needs is one pytree, :class:`Carry`; a chunk of
-``chunk_steps`` environment steps is one pure function ``chunk(carry, target_episodes)``,
-``vmap``-ed over seeds and jitted. A seed that has completed ``target_episodes`` stops
-exactly there: its later steps in the chunk leave the carry unchanged, so a run stopped at
-episode N and resumed is step-for-step the run that never stopped, whatever the chunking.
+Everything a seed's training needs is one pytree, :class:`TrainCarry`; the seeds of a run
+share a leading axis, and a chunk of ``chunk_steps`` environment steps of all of them is
+one jitted pure function ``chunk(carries, target_episodes)`` (acting and simulating are
+``vmap``-ed; the update is a conditional around a ``vmap``, see :func:`make_step`). A seed
+that has completed ``target_episodes`` stops exactly there: its later steps in the chunk
+leave the carry unchanged, so a run stopped at episode N and resumed is step-for-step the
+run that never stopped, whatever the chunking.
 
 Per step: act (uniform random during warm-up, the behaviour policy after), step the
 simulator, store the transition, update the agent (every ``train_every`` steps,

@@ -34,6 +34,7 @@ import yaml
 
 import morlnav
 from morlnav.agents import make_agent
+from morlnav.files import atomic_write, stale_temporaries
 from morlnav.sim.outcomes import OUTCOME_NAMES, SUCCESS
 from morlnav.train import checkpoint as ckpt
 from morlnav.train import loop
@@ -113,7 +114,7 @@ def read_config(run_dir: Path) -> RunConfig:
 
 def _write_config(run_dir: Path, cfg: RunConfig) -> None:
     text = yaml.safe_dump(cfg.to_dict(), sort_keys=False)
-    ckpt.atomic_write_bytes(run_dir / "config.yaml", lambda f: f.write(text.encode()))
+    atomic_write(run_dir / "config.yaml", lambda f: f.write(text.encode()), durable=True)
 
 
 def prepare_dir(run_dir: Path, cfg: RunConfig, *, resume: bool = False, force: bool = False) -> None:
@@ -161,7 +162,7 @@ def _truncate_csv(path: Path, episodes: int) -> None:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     w.writerows(keep)
-    ckpt.atomic_write_bytes(path, lambda f: f.write(buf.getvalue().encode()))
+    atomic_write(path, lambda f: f.write(buf.getvalue().encode()), durable=True)
 
 
 class _Progress:
@@ -240,7 +241,7 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         done, wall_before = int(record["episodes"]), float(record.get("wall_seconds", 0.0))
         _write_config(run_dir, cfg)
         _truncate_csv(csv_path, done)
-        for stale in ckpt_dir.glob(".*.tmp"):  # left by a write that was killed
+        for stale in stale_temporaries(ckpt_dir):  # left by a write that was killed
             stale.unlink()
     else:
         _write_config(run_dir, cfg)
