@@ -245,7 +245,7 @@ def demo(
         console.print("evaluating on stage B's suite (100 episodes, no exploration noise) ...")
         summary = evaluate_run(run_dir, 100, json_out=out / "eval.json")
         console.print(format_table(summary))
-        figures = plot_runs([run_dir], fig_dir)
+        figures = plot_runs([run_dir], fig_dir, window=50)  # a short run: points every 50 episodes
         video, _ = render_run(run_dir, out / "episodes.gif", 3)
     except (ConfigError, CheckpointError, ValueError, OSError) as exc:
         _fail(str(exc))
