@@ -258,6 +258,7 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
     bar = _Progress(cfg, done, progress)
     tb = _TensorBoard(run_dir, cfg, done)
     t_start = time.perf_counter()
+    steps_at_start = int(np.sum(np.asarray(carries.run.total_steps)))
     every = cfg.train.checkpoint_every
     try:
         while done < cfg.episodes:
@@ -265,13 +266,13 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
             rows = []
             while True:
                 t0 = time.perf_counter()
-                steps_before = int(np.sum(np.asarray(carries.run.total_steps)))
                 carries, records = trainer.chunk(carries, jnp.int32(target))
                 records = jax.tree.map(np.asarray, records)
                 t1 = time.perf_counter()
                 rows += _rows(cfg, records, wall_before + t0 - t_start, t1 - t0)
                 reached = int(np.min(np.asarray(carries.run.episodes)))
-                rate = (int(np.sum(np.asarray(carries.run.total_steps))) - steps_before) / max(t1 - t0, 1e-9)
+                # Environment steps per second since this process began (all seeds together).
+                rate = (int(np.sum(np.asarray(carries.run.total_steps))) - steps_at_start) / max(t1 - t_start, 1e-9)
                 bar.update(min(reached, target), [], rate)
                 if reached >= target:
                     break
