@@ -239,12 +239,10 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         carries, record = ckpt.load(ckpt_dir, trainer.template())
         carries = jax.device_put(carries)
         done, wall_before = int(record["episodes"]), float(record.get("wall_seconds", 0.0))
-        _write_config(run_dir, cfg)
         _truncate_csv(csv_path, done)
         for stale in stale_temporaries(ckpt_dir):  # left by a write that was killed
             stale.unlink()
     else:
-        _write_config(run_dir, cfg)
         carries = trainer.init(trainer.seeds())
         done, wall_before = 0, 0.0
         ckpt_dir.mkdir(exist_ok=True)
@@ -252,6 +250,7 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
             stale.unlink()
         with open(csv_path, "w", newline="") as f:
             csv.writer(f, lineterminator="\n").writerow(CSV_COLUMNS)
+    _write_config(run_dir, cfg)  # only now: a resume that fails to load changes nothing
     if done >= cfg.episodes:
         return run_dir
 
