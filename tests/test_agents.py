@@ -496,13 +496,13 @@ def test_greedy_is_deterministic(built):
 def test_episode_start_zeroes_ou_noise(built):
     agent, state = built
     if agent.discrete:
-        assert agent.episode_start(state) is state
+        assert agent.episode_start(state, jax.random.key(0)) is state
         return
     keys = jax.random.split(jax.random.key(4), N_KEYS)
     _, _, states = agent.explore(state, jnp.zeros(OBS_SIZE), keys, jnp.zeros(N_KEYS, jnp.int32))
     state = jax.tree.map(lambda x: x[0], states)  # the state after one OU step
     assert np.any(np.asarray(state.noise) != 0.0)
-    fresh = agent.episode_start(state)
+    fresh = agent.episode_start(state, jax.random.key(0))
     assert np.array_equal(np.asarray(fresh.noise), [0.0, 0.0])
     assert tree_equal(fresh.actor, state.actor)
 

@@ -36,6 +36,10 @@ class AgentConfig:
     train_every: int = 1  # environment steps between rounds of updates
     gradient_steps: int = 1  # updates per round
     reward_scale: float = 1.0  # learning only; every logged return is in raw units
+    # Multi-objective (MO-TD3, MO-DDPG, Envelope MO-DQN)
+    component_scale: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)  # per objective, on top of reward_scale
+    relabel_weights: int = 2  # preferences each sampled transition is trained under (batch x this)
+    homotopy_steps: int = 100_000  # Envelope: gradient steps for lambda to go from 0 to 1
     # DQN
     target_update_every: int = 1000  # gradient steps between hard target copies
     eps_start: float = 1.0
@@ -62,11 +66,16 @@ class Agent(NamedTuple):
     - ``explore(state, obs, key, step) -> (env_action (2,), stored_action, state)``: the
       behaviour policy at global environment step ``step`` (after warm-up).
     - ``random_action(key) -> (env_action, stored_action)``: a warm-up action.
-    - ``episode_start(state) -> state``: reset per-episode exploration state (OU noise).
+    - ``episode_start(state, key) -> state``: per-episode exploration state (OU noise
+      restarted; a multi-objective agent draws the episode's preference).
     - ``update(state, batch, key) -> (state, metrics)``; metrics has ``critic_loss``,
       ``actor_loss`` and ``actor_updated`` (0/1).
     - ``policy_params(state)`` and ``greedy(policy_params, obs) -> env_action``: the
-      deterministic policy, for evaluation and deployment.
+      deterministic policy, for evaluation and deployment. A multi-objective agent's
+      policy parameters are ``{"net": ..., "w": (4,)}``: set ``w`` to choose the
+      preference (:func:`with_preference`).
+    - ``objectives``: 1 (scalar reward) or 4 (vector reward, preference-conditioned);
+      ``preference(state) -> (4,)``: the preference of the current episode (multi-objective).
     """
 
     name: str
@@ -79,6 +88,8 @@ class Agent(NamedTuple):
     update: Callable
     policy_params: Callable
     greedy: Callable
+    objectives: int = 1
+    preference: Callable | None = None
 
 
 def optimiser(cfg: AgentConfig, lr: float | None = None) -> optax.GradientTransformation:
@@ -104,6 +115,27 @@ def regression_loss(kind: str, pred, target):
 def scalar_rewards(cfg: AgentConfig, reward_vectors):
     """The learning reward: the plain sum of the components (the scalar reward), scaled."""
     return cfg.reward_scale * jnp.sum(reward_vectors, axis=-1)
+
+
+def with_preference(policy_params, w):
+    """Multi-objective policy parameters (leading seed axis ``S``) set to the preference
+    ``w`` (``(4,)``, the same for every seed, or ``(S, 4)``)."""
+    net = policy_params["net"]
+    n = jax.tree_util.tree_leaves(net)[0].shape[0]
+    w = jnp.broadcast_to(jnp.asarray(w, jnp.float32), (n, 4))
+    return {"net": net, "w": w}
+
+
+def restart_nothing(state, key):
+    """``episode_start`` of an agent without per-episode state."""
+    del key
+    return state
+
+
+def vector_rewards(cfg: AgentConfig, reward_vectors):
+    """The multi-objective learning reward: each component scaled by ``reward_scale`` times
+    its ``component_scale``."""
+    return cfg.reward_scale * jnp.asarray(cfg.component_scale, jnp.float32) * reward_vectors
 
 
 def uniform_continuous(key) -> tuple[Any, Any]:

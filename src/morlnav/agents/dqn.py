@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, scalar_rewards
+from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, restart_nothing, scalar_rewards
 from morlnav.agents.networks import mlp_apply, mlp_init
 from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
 
@@ -88,6 +88,6 @@ def make(cfg: AgentConfig) -> Agent:
 
     return Agent(
         name="dqn", discrete=True, stored_action_dim=1, init=init, explore=explore,
-        random_action=random_action, episode_start=lambda s: s, update=update,
+        random_action=random_action, episode_start=restart_nothing, update=update,
         policy_params=lambda s: s.q, greedy=greedy,
     )

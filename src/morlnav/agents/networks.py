@@ -42,6 +42,18 @@ def actor_apply(actor, obs):
     return mlp_apply(actor, obs, final=jnp.tanh)
 
 
+def with_weights(obs, w):
+    """The input of a preference-conditioned network: ``obs`` with the weights appended
+    (``w`` broadcast over ``obs``'s leading axes)."""
+    w = jnp.broadcast_to(w, (*obs.shape[:-1], w.shape[-1]))
+    return jnp.concatenate([obs, w.astype(obs.dtype)], axis=-1)
+
+
+def conditioned_actor_apply(policy_params, obs):
+    """The greedy action of a preference-conditioned actor: ``policy_params = {"net", "w"}``."""
+    return actor_apply(policy_params["net"], with_weights(obs, policy_params["w"]))
+
+
 def critic_init(key, obs_dim: int, act_dim: int, hidden: Sequence[int], out_dim: int = 1):
     """The reference critic: a state branch and an action branch of ``hidden[0] // 2``
     units each, concatenated, then the remaining hidden layers and the output."""

@@ -31,6 +31,7 @@ def explore(cfg: AgentConfig, state, obs, key):
     return a, a, state._replace(noise=noise)
 
 
-def restart(state):
+def restart(state, key=None):
     """A new episode: the OU process starts again from 0."""
+    del key
     return state._replace(noise=jnp.zeros_like(state.noise))

@@ -1,7 +1,8 @@
 """The ``morlnav`` command line.
 
 Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eval``,
-``plot``, ``render`` (record episodes of a scripted policy to a GIF or MP4) and ``stages``
+``compare`` and ``pareto`` (multi-objective against single-objective agents), ``plot``,
+``render`` (record episodes of a scripted policy to a GIF or MP4) and ``stages``
 (list the shipped stages and draw each one). Bad input ends with exit code 2 and one line
 ``error: ...`` on stderr; nothing already written is lost.
 """
@@ -142,7 +143,8 @@ def _parse_seeds(seed: int, seeds: str | None) -> list[int]:
 
 @app.command()
 def train(
-    algo: Annotated[str, typer.Option(help="Algorithm: dqn, ddpg or td3.")],
+    algo: Annotated[str, typer.Option(help="Algorithm: dqn, ddpg, td3 (scalar reward) or mo-td3, mo-ddpg, "
+                                           "envelope-dqn (vector reward, one model for every preference).")],
     out: Annotated[Path, typer.Option(help="Run directory (config.yaml, episodes.csv, tb/, checkpoints/).")],
     stage: Annotated[str, typer.Option(help="Shipped stage name or path to a stage YAML.")] = "B",
     episodes: Annotated[int, typer.Option(help="Episodes to train (per seed).")] = 4000,
@@ -172,14 +174,22 @@ def train(
 @app.command(name="eval")
 def eval_(
     run_dir: Annotated[Path, typer.Argument(help="A training run directory.")],
-    episodes: Annotated[int, typer.Option(help="Episodes of the fixed suite (per seed).")] = 100,
+    episodes: Annotated[int, typer.Option(help="Episodes of the fixed suite (per seed, per preference).")] = 100,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the summary as JSON here.")] = None,
     render_out: Annotated[Path | None, typer.Option("--render", help="Also record episodes to a GIF/MP4.")] = None,
     render_episodes: Annotated[int, typer.Option(help="Episodes to record with --render.")] = 3,
     stage: Annotated[str | None, typer.Option(help="Evaluate on another stage than the trained one.")] = None,
+    weights: Annotated[str | None, typer.Option(
+        help="Multi-objective runs: the preference (goal, safety, speed, smoothness), e.g. 0.1,0.6,0.2,0.1 "
+             "(normalised to sum to 1), or a name: balanced, safety, speed, goal, smooth. Default balanced.")] = None,
+    weights_grid: Annotated[int | None, typer.Option(
+        help="Multi-objective runs: evaluate the front over the simplex grid with N partitions "
+             "(2: 10 preferences, 3: 20, 4: 35); hypervolume, expected utility, cardinality.")] = None,
 ) -> None:
     """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise)."""
-    from morlnav.evaluate.run import evaluate_run, render_run
+    from morlnav.agents.preferences import parse_weights
+    from morlnav.evaluate.pareto import format_front_table
+    from morlnav.evaluate.run import evaluate_front_run, evaluate_run, render_run
     from morlnav.evaluate.suite import format_table
     from morlnav.sim.stage import StageError
     from morlnav.train.checkpoint import CheckpointError
@@ -187,15 +197,79 @@ def eval_(
 
     console = _console()
     try:
-        summary = evaluate_run(run_dir, episodes, stage=stage, json_out=json_out)
-        console.print(format_table(summary))
+        if weights is not None and weights_grid is not None:
+            raise ValueError("--weights and --weights-grid exclude each other: one preference, or a grid of them")
+        w = parse_weights(weights) if weights is not None else None
+        if weights_grid is not None:
+            summary = evaluate_front_run(run_dir, grid=weights_grid, episodes=episodes, stage=stage,
+                                         json_out=json_out)
+            console.print(format_front_table(summary))
+        else:
+            summary = evaluate_run(run_dir, episodes, stage=stage, json_out=json_out, weights=w)
+            if "preference" in summary:
+                console.print("preference (goal, safety, speed, smoothness): "
+                              + ", ".join(f"{x:.3f}" for x in summary["preference"]))
+            console.print(format_table(summary))
         if json_out is not None:
             console.print(f"wrote {escape(str(json_out))}")
         if render_out is not None:
-            path, _ = render_run(run_dir, render_out, render_episodes, stage=stage)
+            path, _ = render_run(run_dir, render_out, render_episodes, stage=stage, weights=w)
             console.print(f"wrote {escape(str(path))}")
     except (ConfigError, CheckpointError, StageError, ValueError, OSError) as exc:
         _fail(str(exc))
+
+
+@app.command()
+def compare(
+    run_dirs: Annotated[list[Path], typer.Argument(help="Training run directories, single- and multi-objective.")],
+    episodes: Annotated[int, typer.Option(help="Episodes of the fixed suite (per seed).")] = 100,
+    stage: Annotated[str | None, typer.Option(help="The suite's stage (default: the first run's).")] = None,
+    preferences: Annotated[str, typer.Option(
+        help="Named preferences for the multi-objective runs, comma-separated.")] = "balanced,safety,speed",
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the comparison as JSON here.")] = None,
+    csv_out: Annotated[Path | None, typer.Option("--csv", help="Write the table as CSV here.")] = None,
+) -> None:
+    """Single-objective agents against multi-objective ones at named preferences (SPEC §6)."""
+    from morlnav.evaluate.compare import compare_runs, format_compare_table, write_compare_csv
+    from morlnav.evaluate.suite import write_json
+    from morlnav.sim.stage import StageError
+    from morlnav.train.checkpoint import CheckpointError
+    from morlnav.train.config import ConfigError
+
+    console = _console()
+    try:
+        names = [p.strip() for p in preferences.split(",") if p.strip()]
+        result = compare_runs(run_dirs, episodes, stage=stage, preferences=names)
+        console.print(format_compare_table(result))
+        for path, write in ((json_out, write_json), (csv_out, write_compare_csv)):
+            if path is not None:
+                write(result, path)
+                console.print(f"wrote {escape(str(path))}")
+    except (ConfigError, CheckpointError, StageError, ValueError, OSError) as exc:
+        _fail(str(exc))
+
+
+@app.command()
+def pareto(
+    run_dir: Annotated[Path, typer.Argument(help="A multi-objective training run directory.")],
+    against: Annotated[list[Path] | None, typer.Option(
+        help="Single-objective runs to draw on the front (repeat the option).")] = None,
+    out: Annotated[Path, typer.Option(help="Folder for pareto.json, the figures and their CSVs.")] = Path("pareto"),
+    grid: Annotated[int, typer.Option(help="Partitions of the weights grid (3: 20 preferences).")] = 3,
+    sweep: Annotated[int, typer.Option(help="Points of the safety-weight sweep (>= 2).")] = 6,
+    episodes: Annotated[int, typer.Option(help="Suite episodes per preference and seed.")] = 50,
+) -> None:
+    """The front with single-objective agents on it, the safety sweep, the hypervolume over training."""
+    from morlnav.report.pareto_report import pareto_report
+    from morlnav.train.checkpoint import CheckpointError
+
+    try:
+        paths = pareto_report(run_dir, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
+                              console=_console())
+    except (CheckpointError, ValueError, OSError) as exc:
+        _fail(str(exc))
+    for p in paths:
+        _console().print(f"wrote {escape(str(p))}")
 
 
 @app.command()
@@ -210,7 +284,9 @@ def plot(
     if window < 1:
         _fail(f"--window must be >= 1, got {window}")
     try:
-        paths = plot_runs(run_dirs, out, window=window)
+        from morlnav.report.pareto_figures import hypervolume_figure
+
+        paths = plot_runs(run_dirs, out, window=window) + hypervolume_figure(run_dirs, out)
     except (ValueError, OSError) as exc:
         _fail(str(exc))
     console = _console()

@@ -1,4 +1,9 @@
-"""Evaluate a training run from its directory: the greedy policy of every seed on the suite."""
+"""Evaluate a training run from its directory: the greedy policy of every seed on the suite.
+
+A multi-objective run's policy is evaluated at one preference (``weights``; the balanced
+one by default) with :func:`evaluate_run`, or over a set of preferences, as a Pareto
+front, with :func:`evaluate_front_run`.
+"""
 
 from __future__ import annotations
 
@@ -8,35 +13,84 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from morlnav.agents import with_preference
+from morlnav.agents.preferences import NAMED_PREFERENCES, PreferenceError, check_weights, weight_grid
+from morlnav.evaluate.pareto import evaluate_front
 from morlnav.evaluate.suite import evaluate, write_json
 from morlnav.train.runner import env_params, load_policy
 
 
+def _run_meta(run_dir, cfg) -> dict:
+    return {"dir": str(run_dir), "algo": cfg.algo, "preset": cfg.preset, "seeds": list(cfg.seeds),
+            "trained_stage": cfg.env.stage, "episodes_trained": cfg.episodes}
+
+
+def _policy_at(run_dir, agent, policy_params, weights):
+    """The policy parameters to evaluate: a multi-objective policy set to ``weights``
+    (default balanced); a single-objective one as it is (``weights`` refused)."""
+    if agent.objectives == 1:
+        if weights is not None:
+            raise PreferenceError(f"{run_dir} is a single-objective run ({agent.name}): it takes no --weights; "
+                                  "train mo-td3, mo-ddpg or envelope-dqn for a preference-conditioned policy")
+        return policy_params, None
+    w = check_weights(NAMED_PREFERENCES["balanced"] if weights is None else weights)
+    return with_preference(policy_params, w), w
+
+
 def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None = None,
-                 suite_seed: int | None = None, json_out: str | Path | None = None) -> dict:
+                 suite_seed: int | None = None, json_out: str | Path | None = None, weights=None) -> dict:
     """Evaluate the newest checkpoint of ``run_dir`` on the fixed suite of its stage (or of
-    ``stage``), no exploration noise; the summary is also written to ``json_out`` if given."""
+    ``stage``), no exploration noise; the summary is also written to ``json_out`` if given.
+
+    ``weights``: the preference of a multi-objective run (4 numbers >= 0, normalised to
+    sum to 1; default ``(1/4, 1/4, 1/4, 1/4)``); an error for a single-objective run."""
     cfg, agent, policy_params = load_policy(run_dir)
+    policy_params, w = _policy_at(run_dir, agent, policy_params, weights)
     if stage is not None:
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=stage))
     params = env_params(cfg)
     summary = evaluate(params, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
-    summary["run"] = {"dir": str(run_dir), "algo": cfg.algo, "preset": cfg.preset, "seeds": list(cfg.seeds),
-                      "trained_stage": cfg.env.stage, "episodes_trained": cfg.episodes}
+    summary["run"] = _run_meta(run_dir, cfg)
+    if w is not None:
+        summary["preference"] = [float(x) for x in w]
+    if json_out is not None:
+        write_json(summary, json_out)
+    return summary
+
+
+def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = None, episodes: int = 100,
+                       stage: str | None = None, suite_seed: int | None = None,
+                       json_out: str | Path | None = None) -> dict:
+    """The Pareto evaluation (:mod:`morlnav.evaluate.pareto`) of a multi-objective run over
+    the preferences ``weights`` ``(k, 4)`` or the simplex grid of ``grid`` partitions."""
+    if (weights is None) == (grid is None):
+        raise ValueError("give either weights or grid (the number of partitions of the weights grid)")
+    w = weight_grid(grid) if grid is not None else weights
+    cfg, agent, policy_params = load_policy(run_dir)
+    if agent.objectives == 1:
+        raise PreferenceError(f"{run_dir} is a single-objective run ({agent.name}): it has one policy, not a front; "
+                              "a Pareto evaluation needs mo-td3, mo-ddpg or envelope-dqn")
+    if stage is not None:
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=stage))
+    summary = evaluate_front(env_params(cfg), agent.greedy, policy_params, w, episodes, suite_seed)
+    summary["run"] = _run_meta(run_dir, cfg)
+    if grid is not None:
+        summary["suite"]["grid_partitions"] = int(grid)
     if json_out is not None:
         write_json(summary, json_out)
     return summary
 
 
 def render_run(run_dir: str | Path, out: str | Path, episodes: int = 3, *, seed_index: int = 0,
-               stage: str | None = None, fps: float = 10.0, size: int = 480) -> tuple[Path, list[dict]]:
+               stage: str | None = None, fps: float = 10.0, size: int = 480, weights=None) -> tuple[Path, list[dict]]:
     """Record ``episodes`` episodes of the trained greedy policy (seed ``seed_index`` of the
-    run) to a GIF or MP4."""
+    run; a multi-objective one at ``weights``) to a GIF or MP4."""
     from morlnav.envs.nav_env import NavEnv
     from morlnav.render.video import check_video_suffix, record_episodes, write_video
 
     check_video_suffix(out)
     cfg, agent, policy_params = load_policy(run_dir)
+    policy_params, _ = _policy_at(run_dir, agent, policy_params, weights)
     one = jax.tree.map(lambda x: x[seed_index], policy_params)
     act = jax.jit(agent.greedy)
     e = cfg.env

@@ -61,6 +61,7 @@ METRICS = (
     ("collision_wall_rate", "wall collision rate", ""),
     ("collision_obstacle_rate", "obstacle collision rate", ""),
     ("timeout_rate", "timeout rate", ""),
+    ("collision_rate", "collision rate (wall + obstacle)", ""),
     ("time_to_goal", "time to goal (successes)", "s"),
     ("path_length_success", "path length (successes)", "m"),
     ("path_length_all", "path length (all)", "m"),
@@ -258,6 +259,7 @@ def _per_seed(ep: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         "collision_wall_rate": (outcome == COLLISION_WALL).mean(axis=1),
         "collision_obstacle_rate": (outcome == COLLISION_OBSTACLE).mean(axis=1),
         "timeout_rate": (outcome == TIMEOUT).mean(axis=1),
+        "collision_rate": ((outcome == COLLISION_WALL) | (outcome == COLLISION_OBSTACLE)).mean(axis=1),
         "time_to_goal": _mean_or_nan(f["time"], success),
         "path_length_success": _mean_or_nan(path, success),
         "path_length_all": path.mean(axis=1),
@@ -304,6 +306,7 @@ def summarize(per_episode: dict[str, np.ndarray], meta: dict | None = None) -> d
         ``across_seeds``: ``{metric: {"mean", "ci95", "n"}}`` (``ci95`` the half-width).
     Metrics (``METRIC_KEYS``): ``success_rate``, ``collision_wall_rate``,
     ``collision_obstacle_rate``, ``timeout_rate`` (fractions of episodes, summing to 1),
+    ``collision_rate`` (wall + obstacle),
     ``time_to_goal`` (mean sim seconds over successes), ``path_length_success`` and
     ``path_length_all`` (m), ``spl``, ``min_clearance`` (mean over episodes of each
     episode's minimum, m), ``smoothness`` (rad/s), ``mean_speed`` (m/s), ``return`` and

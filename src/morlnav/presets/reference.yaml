@@ -40,3 +40,8 @@ td3:
     target_noise: 0.2
     target_noise_clip: 0.5
     policy_delay: 2
+# Multi-objective: the reference has none; the settings of the algorithm each extends
+# (above) apply, with the schema's multi-objective defaults.
+mo-td3: {}
+mo-ddpg: {}
+envelope-dqn: {}

@@ -36,3 +36,20 @@ td3:
     target_noise: 0.2
     target_noise_clip: 0.5
     policy_delay: 2
+# Multi-objective: the settings of the algorithm each extends (above), then these.
+mo-td3:
+  agent:
+    relabel_weights: 2
+  train:
+    pareto_every: 100
+mo-ddpg:
+  agent:
+    relabel_weights: 2
+  train:
+    pareto_every: 100
+envelope-dqn:
+  agent:
+    relabel_weights: 4
+    homotopy_steps: 100000
+  train:
+    pareto_every: 100

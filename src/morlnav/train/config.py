@@ -3,7 +3,8 @@
 A run's config has four parts: the run itself (``algo``, ``preset``, ``episodes``,
 ``seeds``), ``env`` (:class:`EnvConfig`), ``agent`` (:class:`~morlnav.agents.AgentConfig`)
 and ``train`` (:class:`TrainConfig`). It is resolved as: schema defaults, then the
-preset's ``common`` section, then its section for the algorithm, then ``--set`` overrides,
+preset's ``common`` section, then its section for the algorithm (for a multi-objective
+algorithm: first the section of the one it extends, e.g. ``td3`` for ``mo-td3``), then ``--set`` overrides,
 each checked against the schema (unknown keys and wrong types are errors naming the key).
 """
 
@@ -18,7 +19,7 @@ from typing import Any
 
 import yaml
 
-from morlnav.agents import ALGORITHMS, AgentConfig
+from morlnav.agents import ALGORITHMS, BASE_ALGORITHM, MULTI_OBJECTIVE, AgentConfig
 from morlnav.sim.params import REWARD_VARIANTS
 from morlnav.sim.stage import available_stages
 
@@ -50,6 +51,10 @@ class TrainConfig:
     timeout_terminal: bool = False  # True: the reference code's (timeouts not bootstrapped)
     tensorboard: bool = True
     keep_checkpoints: int = 2
+    # Multi-objective: the Pareto evaluation during training (pareto.csv), 0 = off.
+    pareto_every: int = 0  # episodes between evaluations
+    pareto_grid: int = 2  # partitions of the weights grid (2: 10 preferences)
+    pareto_episodes: int = 20  # suite episodes per preference and seed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +71,7 @@ class RunConfig:
         d = dataclasses.asdict(self)
         d["seeds"] = list(self.seeds)
         d["agent"]["hidden"] = list(self.agent.hidden)
+        d["agent"]["component_scale"] = list(self.agent.component_scale)
         return d
 
     def comparable(self) -> dict[str, Any]:
@@ -82,6 +88,10 @@ CHOICES = {
     "agent.exploration": ("ou", "gaussian"),
     "env.reward": REWARD_VARIANTS,
 }
+
+
+def is_multi_objective(algo: str) -> bool:
+    return algo in MULTI_OBJECTIVE
 
 
 def _field_types(cls) -> dict[str, Any]:
@@ -109,10 +119,13 @@ def _coerce(key: str, value: Any, kind: Any) -> Any:
         if isinstance(value, str):
             return value
     elif typing.get_origin(kind) is tuple:
+        item = typing.get_args(kind)[0]
+        numbers = (int, float) if item is float else (int,)
         if isinstance(value, (list, tuple)) and value and all(
-                isinstance(v, int) and not isinstance(v, bool) for v in value):
-            return tuple(value)
-        raise ConfigError(f"{key} must be a list of integers, e.g. [256, 256]; got {value!r}")
+                isinstance(v, numbers) and not isinstance(v, bool) for v in value):
+            return tuple(item(v) for v in value)
+        example = "[1.0, 1.0, 1.0, 1.0]" if item is float else "[256, 256]"
+        raise ConfigError(f"{key} must be a list of {item.__name__}s, e.g. {example}; got {value!r}")
     name = getattr(kind, "__name__", str(kind))
     raise ConfigError(f"{key} must be of type {name}; got {value!r}")
 
@@ -184,10 +197,20 @@ def _validate(cfg: RunConfig) -> None:
                      "agent.train_every": a.train_every, "agent.gradient_steps": a.gradient_steps,
                      "agent.target_update_every": a.target_update_every, "agent.policy_delay": a.policy_delay,
                      "train.checkpoint_every": t.checkpoint_every, "train.chunk_steps": t.chunk_steps,
-                     "train.keep_checkpoints": t.keep_checkpoints}
+                     "train.keep_checkpoints": t.keep_checkpoints, "agent.relabel_weights": a.relabel_weights,
+                     "agent.homotopy_steps": a.homotopy_steps, "train.pareto_grid": t.pareto_grid,
+                     "train.pareto_episodes": t.pareto_episodes}
     for key, value in positive_ints.items():
         if value < 1:
             raise ConfigError(f"{key} must be >= 1; got {value}")
+    if len(a.component_scale) != 4 or not all(c > 0 for c in a.component_scale):
+        raise ConfigError("agent.component_scale must be 4 numbers > 0 (goal, safety, speed, smoothness); "
+                          f"got {list(a.component_scale)}")
+    if t.pareto_every < 0:
+        raise ConfigError(f"train.pareto_every must be >= 0 (0: off); got {t.pareto_every}")
+    if t.pareto_every > 0 and cfg.algo not in MULTI_OBJECTIVE:
+        raise ConfigError(f"train.pareto_every needs a multi-objective algorithm ({', '.join(MULTI_OBJECTIVE)}); "
+                          f"{cfg.algo} has one policy, not a front")
     if a.warmup_steps < 0:
         raise ConfigError(f"agent.warmup_steps must be >= 0; got {a.warmup_steps}")
     if any(h < 2 for h in a.hidden):
@@ -211,7 +234,8 @@ def build_config(algo: str, stage: str | None = None, *, preset: str = "tuned", 
         raise ConfigError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
     data = load_preset(preset)
     sections: dict[str, dict[str, Any]] = {s: {} for s in SECTIONS}
-    for part in ("common", algo):
+    parts = ("common", BASE_ALGORITHM[algo], algo) if algo in BASE_ALGORITHM else ("common", algo)
+    for part in parts:
         block = data.get(part) or {}
         flat = {f"{s}.{k}": v for s, kv in block.items() for k, v in (kv or {}).items()}
         apply_settings(sections, flat, where=f" (in preset {preset}.yaml, {part})")

@@ -33,7 +33,7 @@ from morlnav.sim.params import EnvParams
 # Episode record fields emitted per step (valid only where ``valid``).
 RECORD_FIELDS = ("episode", "reward", "outcome", "steps", "total_steps", "sim_seconds", "replay_size",
                  "critic_loss", "actor_loss", "r_goal", "r_safety", "r_speed", "r_smoothness",
-                 "path_length", "min_clearance")
+                 "path_length", "min_clearance", "weights")
 
 
 class EpisodeSums(NamedTuple):
@@ -162,12 +162,16 @@ def make_step(agent: Agent, cfg: AgentConfig, params: EnvParams, timeout_termina
             "r_speed": sums2.components[2], "r_smoothness": sums2.components[3],
             "path_length": sums2.path_length,
             "min_clearance": sums2.min_clearance,
+            # The episode's preference (multi-objective agents); NaN for a scalar learner.
+            "weights": (agent.preference(c.agent) if agent.preference is not None
+                        else jnp.full(4, jnp.nan, jnp.float32)),
         }
 
-        # Episode over: next episode from a fresh reset, exploration noise restarted.
+        # Episode over: next episode from a fresh reset, exploration noise restarted (and,
+        # multi-objective, a new preference drawn).
         obs_r, state_r = core.reset(k_reset, params)
         new = c._replace(
-            agent=_where(finished, agent.episode_start(c.agent), c.agent),
+            agent=_where(finished, agent.episode_start(c.agent, jax.random.fold_in(k_reset, 1)), c.agent),
             env_state=_where(finished, state_r, env_state2),
             obs=jnp.where(finished, obs_r, obs2),
             key=k_next,

@@ -1,11 +1,13 @@
-"""Training runs on disk: ``DIR/config.yaml``, ``DIR/episodes.csv``, ``DIR/tb/``, ``DIR/checkpoints/``.
+"""Training runs on disk: ``DIR/config.yaml``, ``DIR/episodes.csv``, ``DIR/tb/``, ``DIR/checkpoints/``
+and, for a multi-objective run with ``train.pareto_every``, ``DIR/pareto.csv``.
 
 :func:`train` drives the compiled loop (:mod:`morlnav.train.loop`) segment by segment: a
 segment ends when every seed has completed the next multiple of ``checkpoint_every``
-episodes (or the run's total). At each segment's end the episode rows are appended to
-``episodes.csv`` (ordered by episode, then seed) and flushed to disk, and then a checkpoint
-is written. Resuming reads the newest checkpoint and drops any CSV rows after it (a run
-killed between the two writes), so no completed episode is lost or duplicated and the
+(or of ``pareto_every``) episodes, or the run's total. At each segment's end the episode
+rows are appended to ``episodes.csv`` (ordered by episode, then seed) and flushed to
+disk, the Pareto evaluation (when due) is appended to ``pareto.csv``, and then a
+checkpoint is written. Resuming reads the newest checkpoint and drops any CSV rows after
+it (a run killed between the writes), so no completed episode is lost or duplicated and the
 resumed run is the same, step for step, as one that never stopped.
 
 ``wall_seconds`` is the wall-clock time since the run began (across resumes), at the
@@ -35,15 +37,23 @@ import yaml
 import morlnav
 from morlnav.agents import make_agent
 from morlnav.files import atomic_write, stale_temporaries
-from morlnav.sim.outcomes import OUTCOME_NAMES, SUCCESS
+from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, OUTCOME_NAMES, SUCCESS, TIMEOUT
 from morlnav.train import checkpoint as ckpt
 from morlnav.train import loop
-from morlnav.train.config import ConfigError, RunConfig, config_diff, config_from_dict
+from morlnav.train.config import ConfigError, RunConfig, config_diff, config_from_dict, is_multi_objective
 
 CSV_COLUMNS = ("seed", "episode", "reward", "outcome", "steps", "total_steps", "sim_seconds", "wall_seconds",
                "replay_size", "critic_loss", "actor_loss", "r_goal", "r_safety", "r_speed", "r_smoothness",
                "path_length", "min_clearance")
+WEIGHT_COLUMNS = ("w_goal", "w_safety", "w_speed", "w_smoothness")  # multi-objective runs only
 INT_COLUMNS = {"seed", "episode", "steps", "total_steps", "replay_size"}
+PARETO_COLUMNS = ("seed", "episode", "total_steps", "hypervolume", "expected_utility", "cardinality",
+                  "success_rate", "collision_rate", "timeout_rate")
+
+
+def csv_columns(cfg: RunConfig) -> tuple[str, ...]:
+    """The columns of a run's ``episodes.csv``: multi-objective runs add the episode's preference."""
+    return CSV_COLUMNS + WEIGHT_COLUMNS if is_multi_objective(cfg.algo) else CSV_COLUMNS
 
 
 def env_params(cfg: RunConfig):
@@ -128,7 +138,7 @@ def prepare_dir(run_dir: Path, cfg: RunConfig, *, resume: bool = False, force: b
         raise ConfigError("--resume and --force exclude each other: resume a run, or replace it")
     existing = (run_dir / "config.yaml").exists()
     if existing and force and not resume:
-        for name in ("config.yaml", "episodes.csv", "checkpoints", "tb", "eval.json"):
+        for name in ("config.yaml", "episodes.csv", "pareto.csv", "checkpoints", "tb", "eval.json"):
             p = run_dir / name
             shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
         existing = False
@@ -218,6 +228,16 @@ class _TensorBoard:
                 if not np.isnan(v):
                     w.add_scalar(f"episode/{name}", v, ep)
             w.add_scalar("episode/success_rate_100", float(np.mean(self.recent[r["seed"]])), ep)
+            for name in WEIGHT_COLUMNS:
+                if name in r:
+                    w.add_scalar(f"preference/{name}", float(r[name]), ep)
+
+    def write_pareto(self, rows: list[dict]) -> None:
+        for r in rows:
+            w = self.writers.get(r["seed"])
+            if w is not None:
+                for name in PARETO_COLUMNS[3:]:
+                    w.add_scalar(f"pareto/{name}", float(r[name]), r["episode"])
 
     def close(self) -> None:
         for w in self.writers.values():
@@ -233,6 +253,9 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
     trainer = Trainer.build(cfg)
     ckpt_dir = run_dir / "checkpoints"
     csv_path = run_dir / "episodes.csv"
+    pareto_path = run_dir / "pareto.csv"
+    columns = csv_columns(cfg)
+    pareto_every = cfg.train.pareto_every
 
     record = ckpt.latest(ckpt_dir) if resume else None
     if record is not None:
@@ -240,6 +263,7 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         carries = jax.device_put(carries)
         done, wall_before = int(record["episodes"]), float(record.get("wall_seconds", 0.0))
         _truncate_csv(csv_path, done)
+        _truncate_csv(pareto_path, done)
         for stale in stale_temporaries(ckpt_dir):  # left by a write that was killed
             stale.unlink()
     else:
@@ -249,7 +273,11 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         for stale in ckpt_dir.glob("*"):
             stale.unlink()
         with open(csv_path, "w", newline="") as f:
-            csv.writer(f, lineterminator="\n").writerow(CSV_COLUMNS)
+            csv.writer(f, lineterminator="\n").writerow(columns)
+        pareto_path.unlink(missing_ok=True)
+        if pareto_every:
+            with open(pareto_path, "w", newline="") as f:
+                csv.writer(f, lineterminator="\n").writerow(PARETO_COLUMNS)
     _write_config(run_dir, cfg)  # only now: a resume that fails to load changes nothing
     if done >= cfg.episodes:
         return run_dir
@@ -262,6 +290,8 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
     try:
         while done < cfg.episodes:
             target = min(cfg.episodes, (done // every + 1) * every)
+            if pareto_every:  # segments also end where a Pareto evaluation is due
+                target = min(target, (done // pareto_every + 1) * pareto_every)
             rows = []
             while True:
                 t0 = time.perf_counter()
@@ -276,15 +306,15 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
                 if reached >= target:
                     break
             rows.sort(key=lambda r: (r["episode"], r["seed"]))
-            with open(csv_path, "a", newline="") as f:
-                w = csv.writer(f, lineterminator="\n")
-                w.writerows([_fmt(c, r[c]) for c in CSV_COLUMNS] for r in rows)
-                f.flush()
-                os.fsync(f.fileno())
+            _append_rows(csv_path, columns, rows)
             tb.write(rows)
             bar.update(target, rows, rate)
             done = target
             host = jax.tree.map(np.asarray, carries)
+            if pareto_every and done % pareto_every == 0:
+                pareto_rows = training_front(trainer, host, done)
+                _append_rows(pareto_path, PARETO_COLUMNS, pareto_rows)
+                tb.write_pareto(pareto_rows)
             replay_rows = int(np.max(host.run.replay.size))
             ckpt.save(ckpt_dir, done, host,
                       {"wall_seconds": wall_before + time.perf_counter() - t_start,
@@ -294,6 +324,39 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         bar.close()
         tb.close()
     return run_dir
+
+
+def _append_rows(path: Path, columns: tuple[str, ...], rows: list[dict]) -> None:
+    with open(path, "a", newline="") as f:
+        csv.writer(f, lineterminator="\n").writerows([_fmt(c, r[c]) for c in columns] for r in rows)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def training_front(trainer: Trainer, host_carries, episodes: int) -> list[dict]:
+    """The Pareto evaluation of every seed's current policy, as ``pareto.csv`` rows: the
+    weights grid of ``train.pareto_grid`` partitions, ``train.pareto_episodes`` suite
+    episodes per preference (see :mod:`morlnav.evaluate.pareto`)."""
+    from morlnav.agents.preferences import weight_grid
+    from morlnav.evaluate.pareto import pareto_summary, run_preferences
+
+    cfg = trainer.cfg
+    weights = weight_grid(cfg.train.pareto_grid)
+    policy = jax.vmap(trainer.agent.policy_params)(jax.tree.map(jnp.asarray, host_carries.run.agent))
+    per_episode = run_preferences(trainer.params, trainer.agent.greedy, policy, weights, cfg.train.pareto_episodes)
+    summary = pareto_summary(per_episode, weights)
+    outcomes = np.asarray(per_episode["outcome"])  # (W, S, E)
+    rows = []
+    for i, seed in enumerate(cfg.seeds):
+        o = outcomes[:, i]
+        rows.append({
+            "seed": seed, "episode": episodes, "total_steps": int(host_carries.run.total_steps[i]),
+            **{m: summary["front"]["per_seed"][m][i] for m in ("hypervolume", "expected_utility", "cardinality")},
+            "success_rate": float(np.mean(o == SUCCESS)),
+            "collision_rate": float(np.mean((o == COLLISION_WALL) | (o == COLLISION_OBSTACLE))),
+            "timeout_rate": float(np.mean(o == TIMEOUT)),
+        })
+    return rows
 
 
 def _rows(cfg: RunConfig, records: dict[str, np.ndarray], wall_at_start: float, chunk_wall: float) -> list[dict]:
@@ -307,6 +370,8 @@ def _rows(cfg: RunConfig, records: dict[str, np.ndarray], wall_at_start: float, 
         row["outcome"] = int(row["outcome"])
         row["episode"] = int(row["episode"])
         row["wall_seconds"] = wall_at_start + chunk_wall * (t_i + 1) / n_steps
+        for name, value in zip(WEIGHT_COLUMNS, row.pop("weights"), strict=True):
+            row[name] = value
         rows.append(row)
     return rows
 

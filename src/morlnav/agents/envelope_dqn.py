@@ -1,0 +1,142 @@
+"""Envelope MO-DQN (Yang, Sun and Narasimhan 2019) for the five discrete actions.
+
+One network ``Q(s, w)`` gives a 4-vector per action (goal, safety, speed, smoothness).
+The preference ``w`` is drawn per episode from the whole simplex; behaviour is
+epsilon-greedy on ``argmax_a w . Q(s, a, w)``.
+
+Each sampled transition is trained under ``K = relabel_weights`` fresh preferences
+``W = {w_1 .. w_K}``. The **envelope target** of the copy with preference ``w_k`` takes
+the best next value over actions *and* over the preferences of ``W``:
+``y_k = r + gamma (1 - done) Q'(s', a*, w*)``, ``(a*, w*) = argmax_{a, w_j in W} w_k . Q'(s', a, w_j)``
+(the action chosen by the online network under double DQN). The loss is a **homotopy**
+between the vector loss and the scalarised one,
+``(1 - lambda) |y - Q(s, a, w)|^2 + lambda |w . y - w . Q(s, a, w)|``, with ``lambda`` going
+linearly from 0 to 1 over ``homotopy_steps`` gradient steps: the vector loss gives a
+smooth landscape early, the scalarised one the utility the policy is judged by.
+
+Target copies and epsilon as in :mod:`morlnav.agents.dqn`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, vector_rewards
+from morlnav.agents.dqn import epsilon
+from morlnav.agents.networks import mlp_apply, mlp_init, with_weights
+from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
+from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
+
+N_ACTIONS = DISCRETE_ACTIONS.shape[0]
+IN_DIM = OBS_SIZE + N_OBJECTIVES
+
+
+class EnvelopeState(NamedTuple):
+    q: list
+    q_target: list
+    opt: optax.OptState
+    updates: jax.Array  # () int32, gradient steps taken
+    w: jax.Array  # (4,) this episode's preference
+
+
+def q_values(q, obs, w):
+    """``Q(s, ., w)``: ``(..., N_ACTIONS, 4)``."""
+    out = mlp_apply(q, with_weights(obs, w))
+    return out.reshape(*out.shape[:-1], N_ACTIONS, N_OBJECTIVES)
+
+
+def envelope_target(cfg: AgentConfig, w, q_next_eval, q_next_select, reward, done):
+    """The envelope target for one transition trained under ``K`` preferences.
+
+    Args:
+        w: ``(K, 4)`` the preferences of the transition's copies (the envelope's set too).
+        q_next_eval: ``(K, A, 4)``, ``Q'(s', a, w_j)`` for each ``w_j`` of the set (target net).
+        q_next_select: the same from the network that chooses ``(a*, w*)`` (online under
+            double DQN, else ``q_next_eval``).
+        reward: ``(4,)`` learning-scaled reward vector; ``done``: ``()`` 0/1.
+    Returns ``(K, 4)``: for copy ``k``, ``r + gamma (1 - done) q_next_eval[j*, a*]`` with
+    ``(j*, a*) = argmax_{j, a} w_k . q_next_select[j, a]``.
+    """
+    k, a = q_next_select.shape[0], q_next_select.shape[1]
+    inv = 1.0 / jnp.asarray(cfg.component_scale, jnp.float32)
+    scores = jnp.einsum("kc,jac->kja", w * inv, q_next_select).reshape(k, k * a)  # (K, K*A)
+    best = jnp.argmax(scores, axis=-1)  # (K,)
+    chosen = q_next_eval.reshape(k * a, N_OBJECTIVES)[best]  # (K, 4)
+    return reward + cfg.gamma * (1.0 - done) * chosen
+
+
+def homotopy_lambda(cfg: AgentConfig, updates):
+    """The weight of the scalarised loss after ``updates`` gradient steps: 0 -> 1 linearly."""
+    return jnp.clip(jnp.asarray(updates, jnp.float32) / cfg.homotopy_steps, 0.0, 1.0)
+
+
+def make(cfg: AgentConfig) -> Agent:
+    tx = optimiser(cfg)
+    sizes = [IN_DIM, *cfg.hidden, N_ACTIONS * N_OBJECTIVES]
+    k_rel = cfg.relabel_weights
+
+    def init(key):
+        k_q, k_w = jax.random.split(key)
+        q = mlp_init(k_q, sizes)
+        return EnvelopeState(q, q, tx.init(q), jnp.int32(0), sample_weights(k_w))
+
+    def greedy_index(q, obs, w):
+        return jnp.argmax(scalarise(w[..., None, :], q_values(q, obs, w), cfg.component_scale), axis=-1)
+
+    def greedy(policy_params, obs):
+        return DISCRETE_ACTIONS[greedy_index(policy_params["net"], obs, policy_params["w"])]
+
+    def explore(state, obs, key, step):
+        k_coin, k_pick = jax.random.split(key)
+        random_i = jax.random.randint(k_pick, (), 0, N_ACTIONS)
+        greedy_i = greedy_index(state.q, obs, state.w)
+        i = jnp.where(jax.random.uniform(k_coin) < epsilon(cfg, step), random_i, greedy_i)
+        return DISCRETE_ACTIONS[i], i.astype(jnp.float32)[None], state
+
+    def random_action(key):
+        i = jax.random.randint(key, (), 0, N_ACTIONS)
+        return DISCRETE_ACTIONS[i], i.astype(jnp.float32)[None]
+
+    def episode_start(state, key):
+        return state._replace(w=sample_weights(key))
+
+    def loss_fn(q, state, batch, w, lam):
+        b = batch.reward.shape[0] // k_rel
+        # Next values of every transition under every preference of its set: (B, K, A, 4).
+        next_obs = batch.next_obs.reshape(b, k_rel, -1)
+        w_set = w.reshape(b, k_rel, N_OBJECTIVES)
+        q_eval = q_values(state.q_target, next_obs, w_set)
+        q_select = q_values(q, next_obs, w_set) if cfg.double_dqn else q_eval
+        y = jax.vmap(lambda ws, qe, qs, r, d: envelope_target(cfg, ws, qe, qs, r, d))(
+            w_set, q_eval, jax.lax.stop_gradient(q_select),
+            vector_rewards(cfg, batch.reward).reshape(b, k_rel, N_OBJECTIVES)[:, 0],
+            batch.done.reshape(b, k_rel)[:, 0])
+        y = jax.lax.stop_gradient(y.reshape(b * k_rel, N_OBJECTIVES))
+        taken = batch.action[:, 0].astype(jnp.int32)
+        pred = jnp.take_along_axis(q_values(q, batch.obs, w), taken[:, None, None], axis=-2)[:, 0]  # (B*K, 4)
+        vector_loss = regression_loss(cfg.dqn_loss, pred, y)
+        scalar_loss = jnp.mean(jnp.abs(scalarise(w, y, cfg.component_scale) - scalarise(w, pred, cfg.component_scale)))
+        return (1.0 - lam) * vector_loss + lam * scalar_loss
+
+    def update(state, batch, key):
+        batch, w = relabel(key, batch, k_rel)
+        lam = homotopy_lambda(cfg, state.updates)
+        loss, grads = jax.value_and_grad(loss_fn)(state.q, state, batch, w, lam)
+        changes, opt = tx.update(grads, state.opt, state.q)
+        q = optax.apply_updates(state.q, changes)
+        updates = state.updates + 1
+        copy = updates % cfg.target_update_every == 0
+        q_target = jax.tree.map(lambda new, old: jnp.where(copy, new, old), q, state.q_target)
+        metrics = {"critic_loss": loss, "actor_loss": jnp.float32(jnp.nan), "actor_updated": jnp.float32(0)}
+        return EnvelopeState(q, q_target, opt, updates, state.w), metrics
+
+    return Agent(
+        name="envelope-dqn", discrete=True, stored_action_dim=1, init=init, explore=explore,
+        random_action=random_action, episode_start=episode_start, update=update,
+        policy_params=lambda s: {"net": s.q, "w": s.w}, greedy=greedy,
+        objectives=N_OBJECTIVES, preference=lambda s: s.w,
+    )

@@ -1,0 +1,134 @@
+"""MO-TD3: one preference-conditioned TD3 for every trade-off of the four objectives.
+
+- actor ``pi(s, w) -> a`` and twin critics ``Q_k(s, a, w)`` in R^4 (goal, safety, speed,
+  smoothness): the TD3 networks with the preference ``w`` appended to the state input;
+- ``w`` is drawn per episode from the whole simplex (Dirichlet(1)) and steers exploration;
+- each sampled transition is relabelled with ``relabel_weights`` fresh preferences (the
+  replay stores no weight: a transition is valid evidence under every preference);
+- the target is TD3's, with the pessimistic twin chosen by ``w . Q``: the *whole vector*
+  of the twin whose scalarised value is smaller, not an elementwise minimum (which mixes
+  the two critics into a vector neither of them predicts);
+- the actor maximises ``w . Q_1(s, pi(s, w), w)``, delayed and smoothed as in TD3.
+
+Scalarisations use ``w / component_scale`` (:func:`morlnav.agents.preferences.scalarise`)
+so that ``w`` keeps its raw-unit meaning when components are scaled for learning.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from morlnav.agents import noise
+from morlnav.agents.base import (
+    Agent,
+    AgentConfig,
+    actor_optimiser,
+    optimiser,
+    regression_loss,
+    uniform_continuous,
+    vector_rewards,
+)
+from morlnav.agents.networks import (
+    actor_apply,
+    conditioned_actor_apply,
+    critic_apply,
+    critic_init,
+    mlp_init,
+    soft_update,
+    with_weights,
+)
+from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
+from morlnav.agents.td3 import actor_due, smoothed_target_action
+from morlnav.sim.core import OBS_SIZE
+
+ACT_DIM = 2
+IN_DIM = OBS_SIZE + N_OBJECTIVES
+
+
+class MOTD3State(NamedTuple):
+    actor: list
+    critics: tuple  # (critic 1, critic 2), each Q(s, a, w) in R^4
+    actor_target: list
+    critics_target: tuple
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    noise: jax.Array  # (2,) OU state
+    updates: jax.Array  # () int32, critic updates taken
+    w: jax.Array  # (4,) this episode's preference
+
+
+def pessimistic_twin(w, q1, q2, component_scale):
+    """Per row, the whole vector ``q1`` or ``q2`` whose ``w . Q`` is smaller (``q1`` on ties)."""
+    first = scalarise(w, q1, component_scale) <= scalarise(w, q2, component_scale)
+    return jnp.where(first[..., None], q1, q2)
+
+
+def td_target(cfg: AgentConfig, w, q1_next, q2_next, reward, done):
+    """``r + gamma (1 - done) Q_k'(s', a', w)``, ``k`` the pessimistic twin by ``w . Q``; ``r`` (.., 4)."""
+    return reward + cfg.gamma * (1.0 - done)[..., None] * pessimistic_twin(w, q1_next, q2_next, cfg.component_scale)
+
+
+def make(cfg: AgentConfig) -> Agent:
+    tx = optimiser(cfg)
+    tx_actor = actor_optimiser(cfg)
+    k_rel = cfg.relabel_weights
+
+    def init(key):
+        k_a, k_c1, k_c2, k_w = jax.random.split(key, 4)
+        actor = mlp_init(k_a, [IN_DIM, *cfg.hidden, ACT_DIM])
+        critics = tuple(critic_init(k, IN_DIM, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES) for k in (k_c1, k_c2))
+        return MOTD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
+                          jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0), sample_weights(k_w))
+
+    def explore(state, obs, key, step):
+        a, ou = noise.noisy_action(cfg, actor_apply(state.actor, with_weights(obs, state.w)), state.noise, key)
+        return a, a, state._replace(noise=ou)
+
+    def episode_start(state, key):
+        return state._replace(noise=jnp.zeros_like(state.noise), w=sample_weights(key))
+
+    def critic_loss_fn(critics, state, batch, w, key):
+        sw_next = with_weights(batch.next_obs, w)
+        a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, sw_next), key)
+        q1n = critic_apply(state.critics_target[0], sw_next, a_next)
+        q2n = critic_apply(state.critics_target[1], sw_next, a_next)
+        y = jax.lax.stop_gradient(td_target(cfg, w, q1n, q2n, vector_rewards(cfg, batch.reward), batch.done))
+        sw = with_weights(batch.obs, w)
+        return sum(regression_loss(cfg.critic_loss, critic_apply(c, sw, batch.action), y) for c in critics)
+
+    def actor_loss_fn(actor, critic1, batch, w):
+        sw = with_weights(batch.obs, w)
+        return -jnp.mean(scalarise(w, critic_apply(critic1, sw, actor_apply(actor, sw)), cfg.component_scale))
+
+    def actor_step(state, batch, w):
+        a_loss, grads = jax.value_and_grad(actor_loss_fn)(state.actor, state.critics[0], batch, w)
+        changes, actor_opt = tx_actor.update(grads, state.actor_opt, state.actor)
+        actor = optax.apply_updates(state.actor, changes)
+        state = state._replace(
+            actor=actor, actor_opt=actor_opt,
+            actor_target=soft_update(state.actor_target, actor, cfg.tau),
+            critics_target=soft_update(state.critics_target, state.critics, cfg.tau),
+        )
+        return state, a_loss
+
+    def update(state, batch, key):
+        k_w, k_noise = jax.random.split(key)
+        batch, w = relabel(k_w, batch, k_rel)
+        c_loss, grads = jax.value_and_grad(critic_loss_fn)(state.critics, state, batch, w, k_noise)
+        changes, critic_opt = tx.update(grads, state.critic_opt, state.critics)
+        state = state._replace(critics=optax.apply_updates(state.critics, changes), critic_opt=critic_opt,
+                               updates=state.updates + 1)
+        due = actor_due(cfg, state.updates)
+        state, a_loss = jax.lax.cond(due, actor_step, lambda s, b, w: (s, jnp.float32(jnp.nan)), state, batch, w)
+        return state, {"critic_loss": c_loss, "actor_loss": a_loss, "actor_updated": due.astype(jnp.float32)}
+
+    return Agent(
+        name="mo-td3", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
+        random_action=uniform_continuous, episode_start=episode_start, update=update,
+        policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
+        objectives=N_OBJECTIVES, preference=lambda s: s.w,
+    )

@@ -1,0 +1,127 @@
+"""Preference weights over the four objectives (goal, safety, speed, smoothness).
+
+A preference ``w`` lives on the simplex: four weights ``>= 0`` that sum to 1. The scalar
+utility of a vector return ``R`` (raw SPEC units) is ``w . R``; ``w = (1/4, 1/4, 1/4, 1/4)``
+ranks policies exactly as the scalar reward does (SPEC §3).
+
+Learners may scale each component for learning (``agent.component_scale``); their
+critics then estimate scaled returns ``c * R``, and every scalarisation inside a learner
+uses ``(w / c) . Q`` (:func:`scalarise`) so that the preference keeps its raw-unit meaning.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from morlnav.sim.rewards import COMPONENT_NAMES
+
+N_OBJECTIVES = len(COMPONENT_NAMES)
+
+# Named preferences (the comparison table of SPEC §6 uses the first three).
+NAMED_PREFERENCES = {
+    "balanced": (0.25, 0.25, 0.25, 0.25),
+    "safety": (0.1, 0.7, 0.1, 0.1),
+    "speed": (0.1, 0.1, 0.7, 0.1),
+    "goal": (0.7, 0.1, 0.1, 0.1),
+    "smooth": (0.1, 0.1, 0.1, 0.7),
+}
+COMPARE_PREFERENCES = ("balanced", "safety", "speed")
+
+
+class PreferenceError(ValueError):
+    """Bad preference weights; the message says what is allowed."""
+
+
+def sample_weights(key, shape: tuple[int, ...] = ()) -> jax.Array:
+    """Weights drawn uniformly from the whole simplex (Dirichlet(1, 1, 1, 1)), ``shape + (4,)``."""
+    return jax.random.dirichlet(key, jnp.ones(N_OBJECTIVES, jnp.float32), shape)
+
+
+def scalarise(w, q, component_scale: Sequence[float]):
+    """``sum_i w_i q_i / c_i`` over the last axis: the raw-unit utility of scaled values ``q``."""
+    return jnp.sum(w * q / jnp.asarray(component_scale, jnp.float32), axis=-1)
+
+
+def weight_grid(partitions: int) -> np.ndarray:
+    """The simplex-lattice design (Das and Dennis 1998): every ``w`` with entries in
+    ``{0, 1/n, ..., 1}`` summing to 1, ``n = partitions``; ``C(n + 3, 3)`` weights in a
+    fixed order (lexicographic, descending in the first weight). ``n = 1`` gives the four
+    corners, ``n = 2`` 10 weights, ``n = 3`` 20, ``n = 4`` 35."""
+    if isinstance(partitions, bool) or not isinstance(partitions, (int, np.integer)) or partitions < 1:
+        raise PreferenceError(f"the weights grid needs an integer number of partitions >= 1; got {partitions!r}")
+    n = int(partitions)
+    rows = [c for c in itertools.product(range(n, -1, -1), repeat=N_OBJECTIVES - 1) if sum(c) <= n]
+    grid = np.array([[*c, n - sum(c)] for c in rows], np.float64) / n
+    assert len(grid) == math.comb(n + N_OBJECTIVES - 1, N_OBJECTIVES - 1)
+    return grid.astype(np.float32)
+
+
+def safety_sweep(points: int) -> np.ndarray:
+    """``points`` preferences with the safety weight from 0 to 1, equally spaced, and the
+    other three weights sharing the rest equally: ``(points, 4)``."""
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+        raise PreferenceError(f"the safety sweep needs an integer number of points >= 2; got {points!r}")
+    s = np.linspace(0.0, 1.0, int(points))
+    rest = (1.0 - s) / 3.0
+    return np.stack([rest, s, rest, rest], axis=1).astype(np.float32)
+
+
+def check_weights(values, what: str = "weights") -> np.ndarray:
+    """``values`` as a preference on the simplex: four finite numbers ``>= 0``, not all
+    zero; weights that do not sum to 1 are divided by their sum (normalised)."""
+    try:
+        w = np.asarray(values, np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PreferenceError(f"{what} must be {N_OBJECTIVES} numbers ({', '.join(COMPONENT_NAMES)}); "
+                              f"got {values!r}") from exc
+    if w.ndim != 1 or w.shape[0] != N_OBJECTIVES:
+        raise PreferenceError(f"{what} must be {N_OBJECTIVES} numbers, one per objective "
+                              f"({', '.join(COMPONENT_NAMES)}); got {w.size}: {values!r}")
+    if not np.all(np.isfinite(w)):
+        raise PreferenceError(f"{what} must be finite numbers (no NaN or inf); got {values!r}")
+    if np.any(w < 0):
+        raise PreferenceError(f"{what} must be >= 0; got {values!r}")
+    if not w.sum() > 0:
+        raise PreferenceError(f"{what} must not all be zero (they are normalised to sum to 1); got {values!r}")
+    return (w / w.sum()).astype(np.float32)
+
+
+def check_weight_set(weights) -> np.ndarray:
+    """``(k, 4)`` preferences, each checked and normalised (:func:`check_weights`)."""
+    try:
+        w = np.asarray(weights, np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PreferenceError(f"weights must be a (k, {N_OBJECTIVES}) array of preferences; got {weights!r}") from exc
+    if w.ndim != 2 or w.shape[0] < 1:
+        raise PreferenceError(f"weights must be a (k >= 1, {N_OBJECTIVES}) array of preferences; got shape {w.shape}")
+    return np.stack([check_weights(row, f"weights[{i}]") for i, row in enumerate(w)])
+
+
+def parse_weights(text: str) -> np.ndarray:
+    """``"0.1,0.6,0.2,0.1"`` or a name of :data:`NAMED_PREFERENCES` -> a normalised preference."""
+    name = text.strip().lower()
+    if name in NAMED_PREFERENCES:
+        return np.asarray(NAMED_PREFERENCES[name], np.float32)
+    parts = [p for p in name.replace(" ", "").split(",") if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise PreferenceError(
+            f"--weights must be {N_OBJECTIVES} comma-separated numbers ({', '.join(COMPONENT_NAMES)}), "
+            f"e.g. 0.1,0.6,0.2,0.1, or a name ({', '.join(NAMED_PREFERENCES)}); got {text!r}") from None
+    return check_weights(values, "--weights")
+
+
+def relabel(key, batch, k: int):
+    """Each of a batch's ``B`` transitions repeated ``k`` times, each copy with its own
+    preference drawn from the whole simplex: ``(batch of B*k, weights (B*k, 4))``
+    (transition ``i``'s copies are rows ``i*k .. i*k + k - 1``)."""
+    rows = jax.tree_util.tree_leaves(batch)[0].shape[0]
+    repeated = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), batch)
+    return repeated, sample_weights(key, (rows * k,))

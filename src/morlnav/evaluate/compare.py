@@ -1,0 +1,106 @@
+"""The comparison of SPEC §6: single-objective agents against multi-objective ones at named
+preferences, every row on the same suite episodes, mean and 95% CI over seeds.
+
+A single-objective run gives one row (its policy); a multi-objective run one row per
+preference of ``preferences`` (default balanced, safety-heavy, speed-heavy: see
+:data:`~morlnav.agents.preferences.NAMED_PREFERENCES`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from rich.table import Table
+
+from morlnav.agents import with_preference
+from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, PreferenceError
+from morlnav.evaluate.suite import evaluate
+from morlnav.train.runner import env_params, load_policy
+
+# (metric key, column label, percent?) in table order.
+COLUMNS = (
+    ("success_rate", "success", True),
+    ("collision_wall_rate", "wall coll.", True),
+    ("collision_obstacle_rate", "obstacle coll.", True),
+    ("timeout_rate", "timeout", True),
+    ("time_to_goal", "time to goal (s)", False),
+    ("spl", "SPL", False),
+    ("min_clearance", "min clearance (m)", False),
+    ("smoothness", "|Δω| (rad/s)", False),
+    ("return", "return", False),
+    ("return_goal", "R goal", False),
+    ("return_safety", "R safety", False),
+    ("return_speed", "R speed", False),
+    ("return_smoothness", "R smooth", False),
+)
+
+
+def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
+                 preferences=COMPARE_PREFERENCES, suite_seed: int | None = None) -> dict:
+    """Evaluate every run (multi-objective ones at each named preference) on one stage's suite.
+
+    The stage is ``stage`` or, by default, the first run's training stage (every row on
+    the same suite). Returns ``{"stage", "episodes", "rows": [...]}``, each row with
+    ``run``, ``algo``, ``preference`` (name or None), ``weights``, ``seeds``,
+    ``per_seed`` and ``across_seeds`` (as :func:`~morlnav.evaluate.suite.summarize`).
+    """
+    if not run_dirs:
+        raise ValueError("compare needs at least one run directory")
+    for name in preferences:
+        if name not in NAMED_PREFERENCES:
+            raise PreferenceError(f"unknown preference {name!r}; valid: {', '.join(NAMED_PREFERENCES)}")
+    rows, the_stage = [], stage
+    for run_dir in run_dirs:
+        cfg, agent, policy = load_policy(run_dir)
+        the_stage = the_stage or cfg.env.stage
+        params = env_params(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=the_stage)))
+        variants = [(None, None, policy)] if agent.objectives == 1 else [
+            (name, NAMED_PREFERENCES[name], with_preference(policy, NAMED_PREFERENCES[name])) for name in preferences]
+        for name, w, pp in variants:
+            s = evaluate(params, agent.greedy, pp, episodes=episodes, suite_seed=suite_seed)
+            rows.append({"run": str(run_dir), "algo": cfg.algo, "preference": name,
+                         "weights": None if w is None else list(w), "seeds": list(cfg.seeds),
+                         "episodes_trained": cfg.episodes,
+                         "per_seed": s["per_seed"], "across_seeds": s["across_seeds"]})
+    return {"stage": the_stage, "episodes": episodes, "rows": rows}
+
+
+def _label(row) -> str:
+    return row["algo"] + (f" @ {row['preference']}" if row["preference"] else "")
+
+
+def _cell(agg, pct: bool) -> str:
+    m, h = agg["mean"], agg["ci95"]
+    if m is None:
+        return "—"
+    if pct:
+        return f"{m:.1%}" + ("" if h is None else f" ± {h:.1%}")
+    return f"{m:.2f}" + ("" if h is None else f" ± {h:.2f}")
+
+
+def format_compare_table(result: dict) -> Table:
+    table = Table(title=f"Comparison on stage {result['stage']}: {result['episodes']} suite episodes per seed, "
+                        "mean ± 95% CI over seeds")
+    table.add_column("agent")
+    table.add_column("seeds", justify="right")
+    for _, label, _ in COLUMNS:
+        table.add_column(label, justify="right")
+    for row in result["rows"]:
+        table.add_row(_label(row), str(len(row["seeds"])),
+                      *(_cell(row["across_seeds"][k], pct) for k, _, pct in COLUMNS))
+    return table
+
+
+def write_compare_csv(result: dict, path: str | Path) -> Path:
+    """One row per agent: label, then ``<metric>_mean`` and ``<metric>_ci95`` columns (NaN: undefined)."""
+    from morlnav.report.figures import _write_csv
+
+    def num(x):
+        return float("nan") if x is None else float(x)
+
+    header = ["agent", "run", "seeds", *(f"{k}_{s}" for k, _, _ in COLUMNS for s in ("mean", "ci95"))]
+    rows = [[_label(r), r["run"], len(r["seeds"]),
+             *(num(r["across_seeds"][k][s]) for k, _, _ in COLUMNS for s in ("mean", "ci95"))]
+            for r in result["rows"]]
+    return _write_csv(Path(path), header, rows)
