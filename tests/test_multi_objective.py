@@ -423,6 +423,13 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path):
     sweep = read_csv(out / "safety_sweep.csv")
     assert [float(r["w_safety"]) for r in sweep] == [0.0, 0.5, 1.0]
     assert_one_line_error(cli.invoke(app, ["pareto", str(so_dir), "--out", str(tmp_path / "x")]), "single-objective")
+    # plot on a multi-objective run: the usual figures plus the hypervolume over training.
+    res = cli.invoke(app, ["plot", str(mo_dir), "--out", str(tmp_path / "fig"), "--window", "10"])
+    assert res.exit_code == 0, res.output
+    rows = read_csv(tmp_path / "fig" / "hypervolume_training.csv")
+    assert [int(r["episode"]) for r in rows] == [20, 40]
+    logged = [float(r["hypervolume"]) for r in read_csv(mo_dir / "pareto.csv")]
+    assert [float(r["hypervolume_mean"]) for r in rows] == pytest.approx(logged)
 
 
 def test_cli_train_mo_algorithm(tmp_path):

@@ -23,8 +23,9 @@ run (so hypervolumes are comparable), documented in ``docs/MULTI_OBJECTIVE.md``:
 ``goal`` from -250 (500 steps receding from the goal, no success) to 2750 (success after
 500 steps approaching it, the most a goal return can reach); ``safety`` from -2500 (a
 collision after 25 steps inside 0.22 m of an obstacle) to 0 (no collision, never close);
-``speed`` from -1500 (500 steps at the slow turning speed, 0.143 m/s) to 0; ``smoothness``
-from -3000 (500 steps spinning at |omega| ~ 2 rad/s off the goal's heading) to 0.
+``speed`` from -1500 (500 steps at 0.12 m/s: -2 ((0.22 - 0.12) 10)^2 - 1 = -3 per step)
+to 0; ``smoothness`` from -3000 (500 steps at -6: spinning at 2 rad/s, -4, facing about
+2 rad off the goal) to 0.
 Points beyond the reference are clipped to it and add no volume.
 """
 

@@ -1,0 +1,175 @@
+"""Multi-objective learning quality: MO-TD3 against the single-objective agents on one stage.
+
+Trains (or resumes) the multi-objective run ``OUT/{algo}_{stage}_{preset}``, then on the
+stage's fixed suite (``--eval-episodes`` per seed and preference, no exploration noise):
+
+1. the **safety-heavy** preference ``(0.1, 0.7, 0.1, 0.1)``: target <= 3% collisions with
+   >= 85% success;
+2. the **safety-weight sweep** (``--sweep`` points, the other weights sharing the rest):
+   the collision rate must fall as the safety weight rises (Spearman rank correlation
+   between weight and collision rate, and first against last point);
+3. the **front** (the weights grid of ``--grid`` partitions, the sweep and the named
+   preferences: every point the one model reaches on the suite) against every
+   single-objective run given with ``--so``: dominated or met (dominance margin >= 0, in
+   normalised units, see :func:`morlnav.evaluate.pareto.dominance_margin`). With
+   ``--match-steps`` each single-objective run is first resumed, 100 episodes at a time,
+   until its mean environment steps per seed reach the multi-objective run's.
+
+Usage::
+
+    python benchmarks/morl.py --episodes 1000 --seeds 0,1,2 --stage B --out runs/morl \\
+        --so runs/learning/td3_B_tuned --so runs/learning/ddpg_B_tuned --so runs/learning/dqn_B_tuned
+
+Prints a Markdown summary and writes ``OUT/morl_{algo}_{stage}.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
+from morlnav.evaluate.pareto import dominance_margin, front_metrics, pareto_mask
+from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.evaluate.suite import write_json
+from morlnav.sim.rewards import COMPONENT_NAMES
+from morlnav.train.config import build_config, parse_set
+from morlnav.train.runner import read_config, train
+
+
+def mean_steps(run_dir: Path) -> float:
+    """Mean over seeds of the environment steps of a run's last logged episode."""
+    last = {}
+    with open(run_dir / "episodes.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            last[row["seed"]] = int(row["total_steps"])
+    return float(np.mean(list(last.values())))
+
+
+def spearman(x, y) -> float:
+    """Spearman's rank correlation (average ranks for ties)."""
+    def ranks(v):
+        v = np.asarray(v, np.float64)
+        order = v.argsort()
+        r = np.empty(len(v))
+        r[order] = np.arange(len(v))
+        for val in np.unique(v):  # ties share their mean rank
+            r[v == val] = r[v == val].mean()
+        return r
+    rx, ry = ranks(x), ranks(y)
+    if rx.std() == 0 or ry.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def pct(agg) -> str:
+    m, h = agg["mean"], agg["ci95"]
+    return "—" if m is None else f"{m:.1%}" + ("" if h is None else f" ± {h:.1%}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--algo", default="mo-td3")
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--stage", default="B")
+    ap.add_argument("--preset", default="tuned")
+    ap.add_argument("--eval-episodes", type=int, default=100)
+    ap.add_argument("--grid", type=int, default=3)
+    ap.add_argument("--sweep", type=int, default=6)
+    ap.add_argument("--so", type=Path, action="append", default=[], help="a single-objective run (repeat)")
+    ap.add_argument("--match-steps", action="store_true")
+    ap.add_argument("--out", type=Path, default=Path("runs/morl"))
+    ap.add_argument("--set", action="append", default=[], help="extra key=value settings for the MO run")
+    args = ap.parse_args()
+
+    seeds = [int(s) for s in args.seeds.split(",")]
+    cfg = build_config(args.algo, args.stage, preset=args.preset, episodes=args.episodes, seeds=seeds,
+                       settings=parse_set(args.set))
+    run_dir = args.out / f"{args.algo}_{args.stage}_{args.preset}"
+    t = time.perf_counter()
+    train(cfg, run_dir, resume=(run_dir / "config.yaml").exists(), progress=False)
+    print(f"trained {run_dir} in {(time.perf_counter() - t) / 60:.1f} min (resumed if it existed)")
+    mo_steps = mean_steps(run_dir)
+
+    so_steps = {}
+    for d in args.so:
+        so_cfg = read_config(d)
+        while args.match_steps and mean_steps(d) < mo_steps:
+            so_cfg = dataclasses.replace(so_cfg, episodes=so_cfg.episodes + 100)
+            train(so_cfg, d, resume=True, progress=False)
+        so_steps[str(d)] = mean_steps(d)
+
+    grid, sweep = weight_grid(args.grid), safety_sweep(args.sweep)
+    named = np.array(list(NAMED_PREFERENCES.values()), np.float32)
+    weights = np.concatenate([grid, sweep, named])
+    t = time.perf_counter()
+    front = evaluate_front_run(run_dir, weights, episodes=args.eval_episodes)
+    print(f"evaluated {len(weights)} preferences x {len(seeds)} seeds x {args.eval_episodes} episodes in "
+          f"{time.perf_counter() - t:.0f} s")
+    prefs = front["preferences"]
+    pts = np.asarray(front["front"]["points"]).mean(axis=0)  # (W, 4), mean over seeds
+    n_grid, n_sweep = len(grid), len(sweep)
+    safety = prefs[n_grid + n_sweep + list(NAMED_PREFERENCES).index("safety")]["across_seeds"]
+    sweep_prefs = prefs[n_grid:n_grid + n_sweep]
+    s_w = [p["w"][1] for p in sweep_prefs]
+    s_coll = [p["across_seeds"]["collision_rate"]["mean"] for p in sweep_prefs]
+    rho = spearman(s_w, s_coll)
+    grid_metrics = [front_metrics(np.asarray(seed_pts)[:n_grid], grid) for seed_pts in front["front"]["points"]]
+
+    so_rows = []
+    for d in args.so:
+        s = evaluate_run(d, args.eval_episodes, stage=args.stage)
+        vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in COMPONENT_NAMES]
+        so_rows.append({"run": str(d), "algo": s["run"]["algo"], "steps": so_steps[str(d)], "vector_return": vec,
+                        "success_rate": s["across_seeds"]["success_rate"],
+                        "collision_rate": s["across_seeds"]["collision_rate"],
+                        "dominance_margin": dominance_margin(pts, vec)})
+
+    met_safety = (safety["success_rate"]["mean"] >= 0.85) and (safety["collision_rate"]["mean"] <= 0.03)
+    print(f"\n### {args.algo} on {args.stage}, {args.episodes} episodes x {len(seeds)} seeds "
+          f"({mo_steps:,.0f} steps per seed)\n")
+    print(f"- safety-heavy (0.1, 0.7, 0.1, 0.1): success {pct(safety['success_rate'])}, collisions "
+          f"{pct(safety['collision_rate'])}, timeouts {pct(safety['timeout_rate'])} -> target "
+          f"(>= 85%, <= 3%) {'met' if met_safety else 'NOT met'}")
+    print(f"- safety sweep: weight {', '.join(f'{x:.2f}' for x in s_w)} -> collision rate "
+          f"{', '.join(f'{c:.3f}' for c in s_coll)}; "
+          f"Spearman {rho:+.2f}; first {s_coll[0]:.3f} -> last {s_coll[-1]:.3f}")
+    hv = [m["hypervolume"] for m in grid_metrics]
+    eu = [m["expected_utility"] for m in grid_metrics]
+    card = [m["cardinality"] for m in grid_metrics]
+    print(f"- front over the {len(grid)}-preference grid: hypervolume {np.mean(hv):.4f} (per seed "
+          f"{', '.join(f'{x:.4f}' for x in hv)}), expected utility {np.mean(eu):.4f}, cardinality "
+          f"{np.mean(card):.1f}; non-dominated among all {len(weights)} points (seed mean): "
+          f"{int(pareto_mask(pts).sum())}")
+    print("\n| single-objective run | steps per seed | success | collisions | vector return (goal, safety, speed, "
+          "smoothness) | dominance margin | dominated or met |")
+    print("|---|---|---|---|---|---|---|")
+    for r in so_rows:
+        print(f"| {r['algo']} ({r['run']}) | {r['steps']:,.0f} | {pct(r['success_rate'])} | {pct(r['collision_rate'])} "
+              f"| {', '.join(f'{x:.0f}' for x in r['vector_return'])} | {r['dominance_margin']:+.4f} | "
+              f"{'yes' if r['dominance_margin'] >= 0 else 'no'} |")
+    print("\n| preference (goal, safety, speed, smooth) | success | collisions | timeouts | time to goal | "
+          "vector return |")
+    print("|---|---|---|---|---|---|")
+    for p, v in zip(prefs[n_grid:], pts[n_grid:], strict=True):
+        a = p["across_seeds"]
+        ttg = a["time_to_goal"]["mean"]
+        print(f"| {', '.join(f'{x:.2f}' for x in p['w'])} | {pct(a['success_rate'])} | {pct(a['collision_rate'])} | "
+              f"{pct(a['timeout_rate'])} | {'—' if ttg is None else f'{ttg:.1f} s'} | "
+              f"{', '.join(f'{x:.0f}' for x in v)} |")
+    write_json({"run": str(run_dir), "mo_steps_per_seed": mo_steps, "front": front, "single_objective": so_rows,
+                "safety_heavy": safety, "sweep": {"w_safety": s_w, "collision_rate": s_coll, "spearman": rho},
+                "grid_metrics": grid_metrics}, args.out / f"morl_{args.algo}_{args.stage}.json")
+    print(json.dumps({"safety_target_met": bool(met_safety), "sweep_spearman": rho,
+                      "dominated_or_met": [r["dominance_margin"] >= 0 for r in so_rows]}))
+
+
+if __name__ == "__main__":
+    main()
