@@ -35,7 +35,13 @@ def _fail(message: str) -> None:
 
 
 def _console() -> Console:
-    return Console(soft_wrap=True, highlight=False)
+    # Wide tables (compare, the front) are cut at 80 columns when output is not a terminal
+    # (a pipe, a log file); there, lay them out 200 wide instead (COLUMNS still wins).
+    import os
+    import sys
+
+    wide = None if sys.stdout.isatty() or "COLUMNS" in os.environ else 200
+    return Console(soft_wrap=True, highlight=False, width=wide)
 
 
 @app.command()

@@ -193,12 +193,12 @@ def format_front_table(summary: dict) -> Table:
     suite = summary["suite"]
     table = Table(title=f"Pareto evaluation: stage {suite.get('stage', '?')}, {suite.get('episodes', '?')} "
                         f"episodes x {suite['seeds']} seed(s) x {suite['preferences']} preferences")
-    for col in ("w (goal, safety, speed, smooth)", "success", "collision", "timeout",
-                *(f"R {c}" for c in COMPONENT_NAMES)):
+    table.add_column("w (goal/safety/speed/smooth)", no_wrap=True)
+    for col in ("success", "collision", "timeout", *(f"R {c}" for c in COMPONENT_NAMES)):
         table.add_column(col, justify="right")
     for p in summary["preferences"]:
         a = p["across_seeds"]
-        table.add_row(", ".join(f"{x:.2f}" for x in p["w"]), _f(a["success_rate"], True),
+        table.add_row("/".join(f"{x:.3g}" for x in p["w"]), _f(a["success_rate"], True),
                       _f(a["collision_rate"], True), _f(a["timeout_rate"], True),
                       *(_f(a[k]) for k in RETURN_KEYS))
     fr = summary["front"]["across_seeds"]
