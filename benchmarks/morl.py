@@ -20,7 +20,8 @@ Usage::
     python benchmarks/morl.py --episodes 1000 --seeds 0,1,2 --stage B --out runs/morl \\
         --so runs/learning/td3_B_tuned --so runs/learning/ddpg_B_tuned --so runs/learning/dqn_B_tuned
 
-Prints a Markdown summary and writes ``OUT/morl_{algo}_{stage}.json``.
+``--run DIR`` evaluates an existing multi-objective run (its newest checkpoint) instead.
+Prints a Markdown summary and writes ``OUT/morl_{algo}_{stage}_ep{episodes}.json``.
 """
 
 from __future__ import annotations
@@ -87,15 +88,23 @@ def main() -> None:
     ap.add_argument("--match-steps", action="store_true")
     ap.add_argument("--out", type=Path, default=Path("runs/morl"))
     ap.add_argument("--set", action="append", default=[], help="extra key=value settings for the MO run")
+    ap.add_argument("--run", type=Path, help="evaluate this multi-objective run as it is (no training)")
     args = ap.parse_args()
 
-    seeds = [int(s) for s in args.seeds.split(",")]
-    cfg = build_config(args.algo, args.stage, preset=args.preset, episodes=args.episodes, seeds=seeds,
-                       settings=parse_set(args.set))
-    run_dir = args.out / f"{args.algo}_{args.stage}_{args.preset}"
-    t = time.perf_counter()
-    train(cfg, run_dir, resume=(run_dir / "config.yaml").exists(), progress=False)
-    print(f"trained {run_dir} in {(time.perf_counter() - t) / 60:.1f} min (resumed if it existed)")
+    if args.run is not None:
+        run_dir = args.run
+        cfg = read_config(run_dir)
+        seeds = list(cfg.seeds)
+        args.episodes = int(json.loads((run_dir / "checkpoints" / "latest.json").read_text())["episodes"])
+    else:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        cfg = build_config(args.algo, args.stage, preset=args.preset, episodes=args.episodes, seeds=seeds,
+                           settings=parse_set(args.set))
+        run_dir = args.out / f"{args.algo}_{args.stage}_{args.preset}"
+        t = time.perf_counter()
+        train(cfg, run_dir, resume=(run_dir / "config.yaml").exists(), progress=False)
+        print(f"trained {run_dir} in {(time.perf_counter() - t) / 60:.1f} min (resumed if it existed)")
+    args.algo, args.stage = cfg.algo, cfg.env.stage
     mo_steps = mean_steps(run_dir)
 
     so_steps = {}
@@ -166,7 +175,7 @@ def main() -> None:
               f"{', '.join(f'{x:.0f}' for x in v)} |")
     write_json({"run": str(run_dir), "mo_steps_per_seed": mo_steps, "front": front, "single_objective": so_rows,
                 "safety_heavy": safety, "sweep": {"w_safety": s_w, "collision_rate": s_coll, "spearman": rho},
-                "grid_metrics": grid_metrics}, args.out / f"morl_{args.algo}_{args.stage}.json")
+                "grid_metrics": grid_metrics}, args.out / f"morl_{args.algo}_{args.stage}_ep{args.episodes}.json")
     print(json.dumps({"safety_target_met": bool(met_safety), "sweep_spearman": rho,
                       "dominated_or_met": [r["dominance_margin"] >= 0 for r in so_rows]}))
 
