@@ -437,10 +437,19 @@ def test_cli_train_mo_algorithm(tmp_path):
     args = ["train", "--algo", "envelope-dqn", "--stage", "static", "--episodes", "2", "--no-progress",
             "--out", str(out)]
     for k, v in {**SMALL, "agent.warmup_steps": 50, "train.pareto_every": 2, "train.pareto_episodes": 1,
-                 "train.pareto_grid": 1}.items():
+                 "train.pareto_grid": 1, "train.tensorboard": True}.items():
         args += ["--set", f"{k}={json.dumps(v)}"]
     res = cli.invoke(app, args)
     assert res.exit_code == 0, res.output
-    assert list(read_csv(out / "episodes.csv")[0])[-4:] == list(WEIGHT_COLUMNS)
-    assert len(read_csv(out / "pareto.csv")) == 1
+    rows = read_csv(out / "episodes.csv")
+    assert list(rows[0])[-4:] == list(WEIGHT_COLUMNS)
+    front = read_csv(out / "pareto.csv")
+    assert len(front) == 1
+    # TensorBoard has the preference of every episode and the training front.
+    from test_training import _tensorboard_scalars
+
+    scalars = _tensorboard_scalars(out / "tb")
+    for r in rows:
+        assert scalars[("preference/w_safety", int(r["episode"]))] == pytest.approx(float(r["w_safety"]), rel=1e-5)
+    assert scalars[("pareto/hypervolume", 2)] == pytest.approx(float(front[0]["hypervolume"]), rel=1e-5, abs=1e-6)
     shutil.rmtree(out)

@@ -732,3 +732,4 @@ def test_tensorboard_scalars_match_the_csv(tmp_path):
         assert scalars[("episode/min_clearance", ep)] == pytest.approx(float(r["min_clearance"]), rel=1e-5)
     successes = np.cumsum([r["outcome"] == "SUCCESS" for r in rows]) / np.arange(1, 5)
     assert [scalars[("episode/success_rate_100", e)] for e in range(1, 5)] == pytest.approx(successes)
+    assert not any(tag.startswith("preference/") for tag, _ in scalars)  # a scalar learner has no preference

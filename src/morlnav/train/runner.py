@@ -370,8 +370,9 @@ def _rows(cfg: RunConfig, records: dict[str, np.ndarray], wall_at_start: float, 
         row["outcome"] = int(row["outcome"])
         row["episode"] = int(row["episode"])
         row["wall_seconds"] = wall_at_start + chunk_wall * (t_i + 1) / n_steps
-        for name, value in zip(WEIGHT_COLUMNS, row.pop("weights"), strict=True):
-            row[name] = value
+        weights = row.pop("weights")
+        if is_multi_objective(cfg.algo):  # a scalar learner's record holds NaN there
+            row.update(zip(WEIGHT_COLUMNS, weights, strict=True))
         rows.append(row)
     return rows
 
