@@ -14,7 +14,7 @@ from pathlib import Path
 from rich.table import Table
 
 from morlnav.agents import with_preference
-from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, PreferenceError
+from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, PreferenceError, check_weights
 from morlnav.evaluate.suite import evaluate
 from morlnav.train.runner import env_params, load_policy
 
@@ -56,7 +56,8 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
         the_stage = the_stage or cfg.env.stage
         params = env_params(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=the_stage)))
         variants = [(None, None, policy)] if agent.objectives == 1 else [
-            (name, NAMED_PREFERENCES[name], with_preference(policy, NAMED_PREFERENCES[name])) for name in preferences]
+            (name, NAMED_PREFERENCES[name], with_preference(policy, check_weights(NAMED_PREFERENCES[name])))
+            for name in preferences]  # checked as every preference is, so the rows match ``eval --weights``
         for name, w, pp in variants:
             s = evaluate(params, agent.greedy, pp, episodes=episodes, suite_seed=suite_seed)
             rows.append({"run": str(run_dir), "algo": cfg.algo, "preference": name,
@@ -83,11 +84,12 @@ def format_compare_table(result: dict) -> Table:
     table = Table(title=f"Comparison on stage {result['stage']}: {result['episodes']} suite episodes per seed, "
                         "mean ± 95% CI over seeds")
     table.add_column("agent")
+    table.add_column("episodes", justify="right")
     table.add_column("seeds", justify="right")
     for _, label, _ in COLUMNS:
         table.add_column(label, justify="right")
     for row in result["rows"]:
-        table.add_row(_label(row), str(len(row["seeds"])),
+        table.add_row(_label(row), str(row["episodes_trained"]), str(len(row["seeds"])),
                       *(_cell(row["across_seeds"][k], pct) for k, _, pct in COLUMNS))
     return table
 
@@ -99,8 +101,8 @@ def write_compare_csv(result: dict, path: str | Path) -> Path:
     def num(x):
         return float("nan") if x is None else float(x)
 
-    header = ["agent", "run", "seeds", *(f"{k}_{s}" for k, _, _ in COLUMNS for s in ("mean", "ci95"))]
-    rows = [[_label(r), r["run"], len(r["seeds"]),
+    header = ["agent", "run", "episodes", "seeds", *(f"{k}_{s}" for k, _, _ in COLUMNS for s in ("mean", "ci95"))]
+    rows = [[_label(r), r["run"], r["episodes_trained"], len(r["seeds"]),
              *(num(r["across_seeds"][k][s]) for k, _, _ in COLUMNS for s in ("mean", "ci95"))]
             for r in result["rows"]]
     return _write_csv(Path(path), header, rows)
