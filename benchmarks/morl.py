@@ -38,7 +38,7 @@ import numpy as np
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
 from morlnav.evaluate.pareto import dominance_margin, front_metrics, pareto_mask
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
-from morlnav.evaluate.suite import write_json
+from morlnav.evaluate.suite import format_mean_ci, write_json
 from morlnav.sim.rewards import COMPONENT_NAMES
 from morlnav.train.config import build_config, parse_set
 from morlnav.train.runner import read_config, train
@@ -70,8 +70,7 @@ def spearman(x, y) -> float:
 
 
 def pct(agg) -> str:
-    m, h = agg["mean"], agg["ci95"]
-    return "—" if m is None else f"{m:.1%}" + ("" if h is None else f" ± {h:.1%}")
+    return format_mean_ci(agg, percent=True, digits=1)
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import optax
 
 from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, restart_nothing, scalar_rewards
-from morlnav.agents.networks import mlp_apply, mlp_init
+from morlnav.agents.networks import hard_update, mlp_apply, mlp_init
 from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
 
 N_ACTIONS = DISCRETE_ACTIONS.shape[0]
@@ -81,8 +81,7 @@ def make(cfg: AgentConfig) -> Agent:
         q = optax.apply_updates(state.q, changes)
         updates = state.updates + 1
         # Hard copy every target_update_every gradient steps.
-        copy = updates % cfg.target_update_every == 0
-        q_target = jax.tree.map(lambda new, old: jnp.where(copy, new, old), q, state.q_target)
+        q_target = hard_update(state.q_target, q, updates % cfg.target_update_every == 0)
         metrics = {"critic_loss": loss, "actor_loss": jnp.float32(jnp.nan), "actor_updated": jnp.float32(0)}
         return DQNState(q, q_target, opt, updates), metrics
 

@@ -27,7 +27,7 @@ import optax
 
 from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, vector_rewards
 from morlnav.agents.dqn import epsilon
-from morlnav.agents.networks import mlp_apply, mlp_init, with_weights
+from morlnav.agents.networks import hard_update, mlp_apply, mlp_init, with_weights
 from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
 from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
 
@@ -129,8 +129,7 @@ def make(cfg: AgentConfig) -> Agent:
         changes, opt = tx.update(grads, state.opt, state.q)
         q = optax.apply_updates(state.q, changes)
         updates = state.updates + 1
-        copy = updates % cfg.target_update_every == 0
-        q_target = jax.tree.map(lambda new, old: jnp.where(copy, new, old), q, state.q_target)
+        q_target = hard_update(state.q_target, q, updates % cfg.target_update_every == 0)
         metrics = {"critic_loss": loss, "actor_loss": jnp.float32(jnp.nan), "actor_updated": jnp.float32(0)}
         return EnvelopeState(q, q_target, opt, updates, state.w), metrics
 

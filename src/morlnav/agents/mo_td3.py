@@ -38,11 +38,10 @@ from morlnav.agents.networks import (
     critic_apply,
     critic_init,
     mlp_init,
-    soft_update,
     with_weights,
 )
 from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
-from morlnav.agents.td3 import actor_due, smoothed_target_action
+from morlnav.agents.td3 import actor_due, delayed_actor_step, smoothed_target_action
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
@@ -105,15 +104,7 @@ def make(cfg: AgentConfig) -> Agent:
         return -jnp.mean(scalarise(w, critic_apply(critic1, sw, actor_apply(actor, sw)), cfg.component_scale))
 
     def actor_step(state, batch, w):
-        a_loss, grads = jax.value_and_grad(actor_loss_fn)(state.actor, state.critics[0], batch, w)
-        changes, actor_opt = tx_actor.update(grads, state.actor_opt, state.actor)
-        actor = optax.apply_updates(state.actor, changes)
-        state = state._replace(
-            actor=actor, actor_opt=actor_opt,
-            actor_target=soft_update(state.actor_target, actor, cfg.tau),
-            critics_target=soft_update(state.critics_target, state.critics, cfg.tau),
-        )
-        return state, a_loss
+        return delayed_actor_step(cfg, tx_actor, state, actor_loss_fn, batch, w)
 
     def update(state, batch, key):
         k_w, k_noise = jax.random.split(key)

@@ -75,3 +75,8 @@ def critic_apply(params, obs, action):
 def soft_update(target, online, tau: float):
     """Polyak averaging: ``target <- (1 - tau) * target + tau * online``."""
     return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def hard_update(target, online, due):
+    """A periodic hard copy: ``online`` where ``due`` (a traced bool), else ``target``."""
+    return jax.tree.map(lambda new, old: jnp.where(due, new, old), online, target)

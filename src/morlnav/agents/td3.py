@@ -55,6 +55,21 @@ def actor_due(cfg: AgentConfig, updates):
     return updates % cfg.policy_delay == 0
 
 
+def delayed_actor_step(cfg: AgentConfig, tx_actor, state, loss_fn, *loss_args):
+    """TD3's delayed step: the actor minimises ``loss_fn(actor, critic_1, *loss_args)``,
+    then the actor and both critics' targets move by Polyak averaging. ``state`` has the
+    fields ``actor, actor_opt, actor_target, critics, critics_target``."""
+    a_loss, grads = jax.value_and_grad(loss_fn)(state.actor, state.critics[0], *loss_args)
+    changes, actor_opt = tx_actor.update(grads, state.actor_opt, state.actor)
+    actor = optax.apply_updates(state.actor, changes)
+    state = state._replace(
+        actor=actor, actor_opt=actor_opt,
+        actor_target=soft_update(state.actor_target, actor, cfg.tau),
+        critics_target=soft_update(state.critics_target, state.critics, cfg.tau),
+    )
+    return state, a_loss
+
+
 def make(cfg: AgentConfig) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
@@ -82,15 +97,7 @@ def make(cfg: AgentConfig) -> Agent:
         return -jnp.mean(critic_apply(critic1, batch.obs, actor_apply(actor, batch.obs)))
 
     def actor_step(state, batch):
-        a_loss, grads = jax.value_and_grad(actor_loss_fn)(state.actor, state.critics[0], batch)
-        changes, actor_opt = tx_actor.update(grads, state.actor_opt, state.actor)
-        actor = optax.apply_updates(state.actor, changes)
-        state = state._replace(
-            actor=actor, actor_opt=actor_opt,
-            actor_target=soft_update(state.actor_target, actor, cfg.tau),
-            critics_target=soft_update(state.critics_target, state.critics, cfg.tau),
-        )
-        return state, a_loss
+        return delayed_actor_step(cfg, tx_actor, state, actor_loss_fn, batch)
 
     def update(state, batch, key):
         c_loss, grads = jax.value_and_grad(critic_loss_fn)(state.critics, state, batch, key)

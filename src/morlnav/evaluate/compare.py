@@ -15,7 +15,7 @@ from rich.table import Table
 
 from morlnav.agents import with_preference
 from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, PreferenceError, check_weights
-from morlnav.evaluate.suite import evaluate
+from morlnav.evaluate.suite import evaluate, format_mean_ci
 from morlnav.train.runner import env_params, load_policy
 
 # (metric key, column label, percent?) in table order.
@@ -71,15 +71,6 @@ def _label(row) -> str:
     return row["algo"] + (f" @ {row['preference']}" if row["preference"] else "")
 
 
-def _cell(agg, pct: bool) -> str:
-    m, h = agg["mean"], agg["ci95"]
-    if m is None:
-        return "—"
-    if pct:
-        return f"{m:.1%}" + ("" if h is None else f" ± {h:.1%}")
-    return f"{m:.2f}" + ("" if h is None else f" ± {h:.2f}")
-
-
 def format_compare_table(result: dict) -> Table:
     table = Table(title=f"Comparison on stage {result['stage']}: {result['episodes']} suite episodes per seed, "
                         "mean ± 95% CI over seeds")
@@ -90,7 +81,7 @@ def format_compare_table(result: dict) -> Table:
         table.add_column(label, justify="right")
     for row in result["rows"]:
         table.add_row(_label(row), str(row["episodes_trained"]), str(len(row["seeds"])),
-                      *(_cell(row["across_seeds"][k], pct) for k, _, pct in COLUMNS))
+                      *(format_mean_ci(row["across_seeds"][k], pct, 1 if pct else 2) for k, _, pct in COLUMNS))
     return table
 
 

@@ -40,7 +40,15 @@ import numpy as np
 from rich.table import Table
 
 from morlnav.agents.preferences import check_weight_set
-from morlnav.evaluate.suite import METRIC_KEYS, _check_episodes, mean_ci95, run_suite, suite_meta, summarize
+from morlnav.evaluate.suite import (
+    METRIC_KEYS,
+    _check_episodes,
+    format_mean_ci,
+    mean_ci95,
+    run_suite,
+    suite_meta,
+    summarize,
+)
 from morlnav.sim.params import EnvParams
 from morlnav.sim.rewards import COMPONENT_NAMES
 
@@ -178,15 +186,6 @@ def evaluate_front(params: EnvParams, apply_fn: Callable, policy_params, weights
     return pareto_summary(per_episode, weights, suite_meta(params, episodes, suite_seed))
 
 
-def _f(agg, pct=False) -> str:
-    m, h = agg["mean"], agg["ci95"]
-    if m is None:
-        return "—"
-    if pct:
-        return f"{m:.0%}" + ("" if h is None else f" ±{h:.0%}")
-    return f"{m:.1f}" + ("" if h is None else f" ±{h:.1f}")
-
-
 def format_front_table(summary: dict) -> Table:
     """A rich table: per preference its outcome rates and vector return (mean ± 95% CI over
     seeds), then the front's hypervolume, expected utility and cardinality."""
@@ -198,19 +197,15 @@ def format_front_table(summary: dict) -> Table:
         table.add_column(col, justify="right")
     for p in summary["preferences"]:
         a = p["across_seeds"]
-        table.add_row("/".join(f"{x:.3g}" for x in p["w"]), _f(a["success_rate"], True),
-                      _f(a["collision_rate"], True), _f(a["timeout_rate"], True),
-                      *(_f(a[k]) for k in RETURN_KEYS))
+        table.add_row("/".join(f"{x:.3g}" for x in p["w"]),
+                      *(format_mean_ci(a[k], True, 0) for k in ("success_rate", "collision_rate", "timeout_rate")),
+                      *(format_mean_ci(a[k], digits=1) for k in RETURN_KEYS))
     fr = summary["front"]["across_seeds"]
-    table.caption = (f"hypervolume {_fmt3(fr['hypervolume'])}   expected utility {_fmt3(fr['expected_utility'])}   "
-                     f"cardinality {_fmt3(fr['cardinality'], 1)}   (mean ± 95% CI over seeds; normalised returns)")
+    table.caption = (f"hypervolume {format_mean_ci(fr['hypervolume'], digits=3)}   "
+                     f"expected utility {format_mean_ci(fr['expected_utility'], digits=3)}   "
+                     f"cardinality {format_mean_ci(fr['cardinality'], digits=1)}   "
+                     "(mean ± 95% CI over seeds; normalised returns)")
     return table
-
-
-def _fmt3(agg, digits=3) -> str:
-    if agg["mean"] is None:
-        return "—"
-    return f"{agg['mean']:.{digits}f}" + ("" if agg["ci95"] is None else f" ± {agg['ci95']:.{digits}f}")
 
 
 __all__ = ["FRONT_METRICS", "IDEAL_POINT", "METRIC_KEYS", "REFERENCE_POINT", "cardinality", "evaluate_front",

@@ -356,6 +356,15 @@ def _fmt(x) -> str:
     return "—" if x is None else f"{x:.3f}"
 
 
+def format_mean_ci(agg: dict, percent: bool = False, digits: int = 2) -> str:
+    """``{"mean", "ci95"}`` as ``"m ± h"`` (``"—"`` when undefined), fixed-point or percent."""
+    m, h = agg["mean"], agg["ci95"]
+    if m is None:
+        return "—"
+    spec = f".{digits}%" if percent else f".{digits}f"
+    return format(m, spec) + ("" if h is None else " ± " + format(h, spec))
+
+
 def format_table(summary: dict) -> Table:
     """A rich table: one row per metric; mean, 95% CI half-width, then one column per seed."""
     suite = summary.get("suite", {})
