@@ -69,11 +69,7 @@ def make(cfg: AgentConfig) -> Agent:
                            jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0), sample_weights(k_w))
 
     def explore(state, obs, key, step):
-        a, ou = noise.noisy_action(cfg, actor_apply(state.actor, with_weights(obs, state.w)), state.noise, key)
-        return a, a, state._replace(noise=ou)
-
-    def episode_start(state, key):
-        return state._replace(noise=jnp.zeros_like(state.noise), w=sample_weights(key))
+        return noise.explore(cfg, state, with_weights(obs, state.w), key)
 
     def critic_loss_fn(critic, state, batch, w):
         sw_next = with_weights(batch.next_obs, w)
@@ -101,7 +97,7 @@ def make(cfg: AgentConfig) -> Agent:
 
     return Agent(
         name="mo-ddpg", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
-        random_action=uniform_continuous, episode_start=episode_start, update=update,
+        random_action=uniform_continuous, episode_start=noise.restart_with_preference, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
     )

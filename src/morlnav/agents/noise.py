@@ -7,6 +7,7 @@ import jax.numpy as jnp
 
 from morlnav.agents.base import AgentConfig
 from morlnav.agents.networks import actor_apply
+from morlnav.agents.preferences import sample_weights
 
 
 def ou_step(cfg: AgentConfig, x, key):
@@ -26,7 +27,8 @@ def noisy_action(cfg: AgentConfig, mean_action, noise_state, key):
 
 def explore(cfg: AgentConfig, state, obs, key):
     """The behaviour policy of an actor-critic state with ``actor`` and ``noise`` fields:
-    ``(env_action, stored_action, state)``."""
+    ``(env_action, stored_action, state)`` (``obs`` is the actor's input: a
+    preference-conditioned actor gets it with the weights appended)."""
     a, noise = noisy_action(cfg, actor_apply(state.actor, obs), state.noise, key)
     return a, a, state._replace(noise=noise)
 
@@ -35,3 +37,9 @@ def restart(state, key=None):
     """A new episode: the OU process starts again from 0."""
     del key
     return state._replace(noise=jnp.zeros_like(state.noise))
+
+
+def restart_with_preference(state, key):
+    """A new episode of a preference-conditioned learner: OU restarted, a new preference
+    ``w`` drawn from the whole simplex."""
+    return restart(state)._replace(w=sample_weights(key))
