@@ -82,7 +82,10 @@ def sweep_figure(sweep_summary: dict, out_dir: str | os.PathLike, name: str = "s
         m = np.array([v[0] for v in values])
         h = np.array([v[1] for v in values])
         ax.plot(s, m, marker="o")
-        ax.fill_between(s, m - h, m + h, alpha=0.25)
+        lo, hi = m - h, m + h
+        if "rate" in label:  # a rate's interval stays inside [0, 1]
+            lo, hi = np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)
+        ax.fill_between(s, lo, hi, alpha=0.25)
         ax.set_xlabel("safety weight (the other three share the rest)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
