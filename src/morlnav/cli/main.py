@@ -235,7 +235,7 @@ def compare(
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the comparison as JSON here.")] = None,
     csv_out: Annotated[Path | None, typer.Option("--csv", help="Write the table as CSV here.")] = None,
 ) -> None:
-    """Single-objective agents against multi-objective ones at named preferences (SPEC §6)."""
+    """Single-objective agents against multi-objective ones at balanced, safety- and speed-heavy preferences."""
     from morlnav.evaluate.compare import compare_runs, format_compare_table, write_compare_csv
     from morlnav.evaluate.suite import write_json
     from morlnav.sim.stage import StageError
