@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
-from morlnav.evaluate.pareto import dominance_margin, front_metrics, pareto_mask
+from morlnav.evaluate.pareto import dominance_margin, front_metrics, mean_points, pareto_mask
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import format_mean_ci, write_json
 from morlnav.sim.rewards import COMPONENT_NAMES
@@ -122,7 +122,7 @@ def main() -> None:
     print(f"evaluated {len(weights)} preferences x {len(seeds)} seeds x {args.eval_episodes} episodes in "
           f"{time.perf_counter() - t:.0f} s")
     prefs = front["preferences"]
-    pts = np.asarray(front["front"]["points"]).mean(axis=0)  # (W, 4), mean over seeds
+    pts = mean_points(front)  # (W, 4), mean over seeds
     n_grid, n_sweep = len(grid), len(sweep)
     safety = prefs[n_grid + n_sweep + list(NAMED_PREFERENCES).index("safety")]["across_seeds"]
     sweep_prefs = prefs[n_grid:n_grid + n_sweep]

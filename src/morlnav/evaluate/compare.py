@@ -8,13 +8,13 @@ preference of ``preferences`` (default balanced, safety-heavy, speed-heavy: see
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 from rich.table import Table
 
 from morlnav.agents import with_preference
 from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, PreferenceError, check_weights
+from morlnav.evaluate.run import on_stage
 from morlnav.evaluate.suite import evaluate, format_mean_ci
 from morlnav.train.runner import env_params, load_policy
 
@@ -54,7 +54,7 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
     for run_dir in run_dirs:
         cfg, agent, policy = load_policy(run_dir)
         the_stage = the_stage or cfg.env.stage
-        params = env_params(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=the_stage)))
+        params = env_params(on_stage(cfg, the_stage))
         variants = [(None, None, policy)] if agent.objectives == 1 else [
             (name, NAMED_PREFERENCES[name], with_preference(policy, check_weights(NAMED_PREFERENCES[name])))
             for name in preferences]  # checked as every preference is, so the rows match ``eval --weights``

@@ -25,6 +25,11 @@ def _run_meta(run_dir, cfg) -> dict:
             "trained_stage": cfg.env.stage, "episodes_trained": cfg.episodes}
 
 
+def on_stage(cfg, stage: str | None):
+    """``cfg`` with its environment moved to ``stage`` (``None``: unchanged)."""
+    return cfg if stage is None else dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=stage))
+
+
 def _policy_at(run_dir, agent, policy_params, weights):
     """The policy parameters to evaluate: a multi-objective policy set to ``weights``
     (default balanced); a single-objective one as it is (``weights`` refused)."""
@@ -46,8 +51,7 @@ def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None 
     sum to 1; default ``(1/4, 1/4, 1/4, 1/4)``); an error for a single-objective run."""
     cfg, agent, policy_params = load_policy(run_dir)
     policy_params, w = _policy_at(run_dir, agent, policy_params, weights)
-    if stage is not None:
-        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=stage))
+    cfg = on_stage(cfg, stage)
     params = env_params(cfg)
     summary = evaluate(params, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
     summary["run"] = _run_meta(run_dir, cfg)
@@ -70,8 +74,7 @@ def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = 
     if agent.objectives == 1:
         raise PreferenceError(f"{run_dir} is a single-objective run ({agent.name}): it has one policy, not a front; "
                               "a Pareto evaluation needs mo-td3, mo-ddpg or envelope-dqn")
-    if stage is not None:
-        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=stage))
+    cfg = on_stage(cfg, stage)
     summary = evaluate_front(env_params(cfg), agent.greedy, policy_params, w, episodes, suite_seed)
     summary["run"] = _run_meta(run_dir, cfg)
     if grid is not None:

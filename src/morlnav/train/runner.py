@@ -37,7 +37,7 @@ import yaml
 import morlnav
 from morlnav.agents import make_agent
 from morlnav.files import atomic_write, stale_temporaries
-from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, OUTCOME_NAMES, SUCCESS, TIMEOUT
+from morlnav.sim.outcomes import OUTCOME_NAMES, SUCCESS
 from morlnav.train import checkpoint as ckpt
 from morlnav.train import loop
 from morlnav.train.config import ConfigError, RunConfig, config_diff, config_from_dict, is_multi_objective
@@ -338,23 +338,21 @@ def training_front(trainer: Trainer, host_carries, episodes: int) -> list[dict]:
     weights grid of ``train.pareto_grid`` partitions, ``train.pareto_episodes`` suite
     episodes per preference (see :mod:`morlnav.evaluate.pareto`)."""
     from morlnav.agents.preferences import weight_grid
-    from morlnav.evaluate.pareto import pareto_summary, run_preferences
+    from morlnav.evaluate.pareto import FRONT_METRICS, pareto_summary, run_preferences
 
     cfg = trainer.cfg
     weights = weight_grid(cfg.train.pareto_grid)
     policy = jax.vmap(trainer.agent.policy_params)(jax.tree.map(jnp.asarray, host_carries.run.agent))
     per_episode = run_preferences(trainer.params, trainer.agent.greedy, policy, weights, cfg.train.pareto_episodes)
     summary = pareto_summary(per_episode, weights)
-    outcomes = np.asarray(per_episode["outcome"])  # (W, S, E)
+    prefs = summary["preferences"]  # the same episodes per preference: their mean is the mean over all
     rows = []
     for i, seed in enumerate(cfg.seeds):
-        o = outcomes[:, i]
         rows.append({
             "seed": seed, "episode": episodes, "total_steps": int(host_carries.run.total_steps[i]),
-            **{m: summary["front"]["per_seed"][m][i] for m in ("hypervolume", "expected_utility", "cardinality")},
-            "success_rate": float(np.mean(o == SUCCESS)),
-            "collision_rate": float(np.mean((o == COLLISION_WALL) | (o == COLLISION_OBSTACLE))),
-            "timeout_rate": float(np.mean(o == TIMEOUT)),
+            **{m: summary["front"]["per_seed"][m][i] for m in FRONT_METRICS},
+            **{m: float(np.mean([p["per_seed"][m][i] for p in prefs]))
+               for m in ("success_rate", "collision_rate", "timeout_rate")},
         })
     return rows
 
