@@ -21,9 +21,9 @@ import json
 import time
 from pathlib import Path
 
+from morlnav.api import train
 from morlnav.evaluate.run import evaluate_run
-from morlnav.train.config import build_config
-from morlnav.train.runner import train
+from morlnav.runs.config import build_config
 
 TARGETS = {("td3", "B"): 0.9, ("ddpg", "B"): 0.9, ("td3", "A"): 0.8, ("ddpg", "A"): 0.8,
            ("dqn", "B"): 0.7, ("dqn", "A"): 0.7}
@@ -47,7 +47,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/learning"))
     ap.add_argument("--set", action="append", default=[], help="extra key=value settings for every run")
     args = ap.parse_args()
-    from morlnav.train.config import parse_set
+    from morlnav.runs.config import parse_set
 
     seeds = [int(s) for s in args.seeds.split(",")]
     results = []

@@ -36,12 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
+from morlnav.api import train
 from morlnav.evaluate.pareto import dominance_margin, front_metrics, mean_points, pareto_mask
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import format_mean_ci, write_json
-from morlnav.sim.rewards import COMPONENT_NAMES
-from morlnav.train.config import build_config, parse_set
-from morlnav.train.runner import read_config, train
+from morlnav.runs import read_config
+from morlnav.runs.config import build_config, parse_set
+from morlnav.sim.rewards import OBJECTIVES
 
 
 def mean_steps(run_dir: Path) -> float:
@@ -134,7 +135,7 @@ def main() -> None:
     so_rows = []
     for d in args.so:
         s = evaluate_run(d, args.eval_episodes, stage=args.stage)
-        vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in COMPONENT_NAMES]
+        vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
         so_rows.append({"run": str(d), "algo": s["run"]["algo"], "steps": so_steps[str(d)], "vector_return": vec,
                         "success_rate": s["across_seeds"]["success_rate"],
                         "collision_rate": s["across_seeds"]["collision_rate"],

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 
 import morlnav
-from morlnav.agents import AgentConfig, make_agent
+from morlnav.agents import AgentSettings, make_agent
 from morlnav.agents import replay as rb
 from morlnav.sim.core import OBS_SIZE
 from morlnav.train import loop
@@ -53,7 +53,7 @@ def peak_matmul_gflops(repeats: int, n: int = 1024, reps: int = 20) -> float:
     return 2.0 * n ** 3 * reps / t / 1e9
 
 
-def filled_buffer(agent, cfg: AgentConfig, rows: int = 4096):
+def filled_buffer(agent, cfg: AgentSettings, rows: int = 4096):
     k = jax.random.split(jax.random.PRNGKey(1), 4)
     buf = rb.init(rows, OBS_SIZE, agent.stored_action_dim)
     action = (jax.random.randint(k[1], (rows, 1), 0, 5).astype(jnp.float32) if agent.discrete
@@ -63,7 +63,7 @@ def filled_buffer(agent, cfg: AgentConfig, rows: int = 4096):
                         next_obs=jax.random.uniform(k[3], (rows, OBS_SIZE)), size=jnp.int32(rows))
 
 
-def update_rate(algo: str, cfg: AgentConfig, repeats: int, n_updates: int = 200):
+def update_rate(algo: str, cfg: AgentSettings, repeats: int, n_updates: int = 200):
     agent = make_agent(algo, cfg)
     state = jax.jit(agent.init)(jax.random.PRNGKey(0))
     buf = filled_buffer(agent, cfg)
@@ -88,7 +88,7 @@ def update_rate(algo: str, cfg: AgentConfig, repeats: int, n_updates: int = 200)
     return n_updates / _median_time(run, repeats), flops
 
 
-def loop_rate(algo: str, cfg: AgentConfig, seeds: int, repeats: int, steps: int = 500, updates: bool = True):
+def loop_rate(algo: str, cfg: AgentSettings, seeds: int, repeats: int, steps: int = 500, updates: bool = True):
     """Environment steps per second (all seeds together) of the training loop after warm-up."""
     cfg = dataclasses.replace(cfg, warmup_steps=0 if updates else 10**9, buffer_size=20_000)
     agent = make_agent(algo, cfg)
@@ -118,7 +118,7 @@ def main() -> None:
           f"{'loop st/s':>9} {'env share':>9} {'vmap4 st/s/seed':>15}")
     for algo in args.algos.split(","):
         for width in (int(w) for w in args.sizes.split(",")):
-            cfg = AgentConfig(hidden=(width, width), batch_size=128)
+            cfg = AgentSettings(hidden=(width, width), batch_size=128)
             rate, flops = update_rate(algo, cfg, args.repeats)
             bound = peak * 1e9 / flops
             with_updates = loop_rate(algo, cfg, 1, args.repeats)

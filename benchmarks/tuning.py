@@ -20,8 +20,8 @@ import numpy as np
 
 import morlnav
 from morlnav.agents import make_agent
+from morlnav.runs.config import build_config, parse_set
 from morlnav.train import loop
-from morlnav.train.config import build_config, parse_set
 
 
 def main() -> None:
@@ -39,9 +39,8 @@ def main() -> None:
         tc, rec = chunk(tc, jnp.int32(episodes))
         r = jax.tree.map(np.asarray, rec)
         for s in range(len(seeds)):
-            v = r["valid"][s]
-            rows += list(zip(r["episode"][s][v], r["reward"][s][v], r["outcome"][s][v], r["total_steps"][s][v],
-                             strict=True))
+            v = r.valid[s]
+            rows += list(zip(r.episode[s][v], r.reward[s][v], r.outcome[s][v], r.total_steps[s][v], strict=True))
         done = int(np.min(np.asarray(tc.run.episodes)))
         while reported + 50 <= done:
             reported += 50

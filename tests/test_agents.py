@@ -14,18 +14,22 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from morlnav.agents import AgentConfig, ddpg, dqn, make_agent, replay, td3
+from morlnav.agents import AgentSettings, ddpg, dqn, make_agent, replay, td3
 from morlnav.agents.base import regression_loss, scalar_rewards
+from morlnav.agents.ddpg import DDPGSettings
+from morlnav.agents.dqn import DQNSettings
 from morlnav.agents.networks import critic_apply, critic_init, mlp_apply, mlp_init, soft_update
 from morlnav.agents.noise import noisy_action, ou_step
 from morlnav.agents.replay import Batch
+from morlnav.agents.td3 import TD3Settings
 from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
 
-TINY = dataclasses.replace(AgentConfig(), hidden=(8, 8), batch_size=4, buffer_size=16, warmup_steps=0)
+TINY = AgentSettings(hidden=(8, 8), batch_size=4, buffer_size=16, warmup_steps=0)
+SHARED = dataclasses.asdict(TINY)
 # One config per algorithm shared by the tests below, so each jitted update/explore compiles once.
-TD3_CFG = dataclasses.replace(TINY, gamma=0.5, tau=0.25, policy_delay=2, critic_loss="mse")
-DDPG_CFG = dataclasses.replace(TINY, gamma=0.5, tau=0.25, critic_loss="huber")
-DQN_CFG = dataclasses.replace(TINY, gamma=0.5, dqn_loss="mse", target_update_every=3, eps_decay=0.5, eps_end=0.0)
+TD3_CFG = TD3Settings(**{**SHARED, "gamma": 0.5}, tau=0.25, policy_delay=2, critic_loss="mse")
+DDPG_CFG = DDPGSettings(**{**SHARED, "gamma": 0.5}, tau=0.25, critic_loss="huber")
+DQN_CFG = DQNSettings(**{**SHARED, "gamma": 0.5}, dqn_loss="mse", target_update_every=3, eps_decay=0.5, eps_end=0.0)
 CFGS = {"dqn": DQN_CFG, "ddpg": DDPG_CFG, "td3": TD3_CFG}
 
 ADD = jax.jit(replay.add)
@@ -33,7 +37,7 @@ N_KEYS = 32  # exploration draws per vmapped call (one shape, so one compile per
 
 
 @functools.cache
-def compiled(name: str, cfg: AgentConfig):
+def compiled(name: str, cfg: AgentSettings):
     """The agent with jitted ``explore``, ``random_action`` and ``update``, built once per (algorithm, config).
 
     ``explore`` is vmapped over keys and steps, ``explore(state, obs, keys (N_KEYS,), steps (N_KEYS,))``, and
@@ -95,19 +99,19 @@ def test_regression_loss_huber_and_mse_by_hand():
 
 
 def test_scalar_rewards_sum_components_times_scale():
-    cfg = dataclasses.replace(AgentConfig(), reward_scale=2.0)
+    cfg = AgentSettings(reward_scale=2.0)
     r = jnp.array([[1.0, 2.0, 3.0, 4.0], [-1.0, 0.5, 0.0, 0.25]])
     # 2*(1+2+3+4) = 20 ; 2*(-1+0.5+0+0.25) = -0.5
     np.testing.assert_allclose(np.asarray(scalar_rewards(cfg, r)), [20.0, -0.5], rtol=1e-6)
     # one transition (no batch axis): 1*(0.1+0.2+0.3+0.4) = 1.0
-    assert float(scalar_rewards(AgentConfig(), jnp.array([0.1, 0.2, 0.3, 0.4]))) == pytest.approx(1.0, rel=1e-6)
+    assert float(scalar_rewards(AgentSettings(), jnp.array([0.1, 0.2, 0.3, 0.4]))) == pytest.approx(1.0, rel=1e-6)
 
 
 # ----------------------------------------------------------------------------- noise
 
 
 def test_ou_step_with_zero_sigma_decays_by_one_minus_theta():
-    cfg = dataclasses.replace(AgentConfig(), ou_theta=0.15, ou_sigma=0.0)
+    cfg = DDPGSettings(ou_theta=0.15, ou_sigma=0.0)
     step = jax.jit(lambda x, k: ou_step(cfg, x, k))
     x = jnp.array([1.0, -2.0])
     for k in jax.random.split(jax.random.key(0), 3):
@@ -117,7 +121,7 @@ def test_ou_step_with_zero_sigma_decays_by_one_minus_theta():
 
 
 def test_ou_noisy_action_adds_state_and_clips():
-    cfg = dataclasses.replace(AgentConfig(), exploration="ou", ou_theta=0.5, ou_sigma=0.0)
+    cfg = DDPGSettings(exploration="ou", ou_theta=0.5, ou_sigma=0.0)
     a, state = noisy_action(cfg, jnp.array([0.2, 0.9]), jnp.array([0.4, 0.6]), jax.random.key(1))
     # new state = 0.5 * [0.4, 0.6] = [0.2, 0.3]; action = clip([0.2+0.2, 0.9+0.3]) = [0.4, 1.0]
     np.testing.assert_allclose(np.asarray(state), [0.2, 0.3], rtol=1e-6)
@@ -125,7 +129,7 @@ def test_ou_noisy_action_adds_state_and_clips():
 
 
 def test_gaussian_noisy_action_is_clipped_and_keeps_the_noise_state():
-    cfg = dataclasses.replace(AgentConfig(), exploration="gaussian", noise_sigma=100.0)
+    cfg = DDPGSettings(exploration="gaussian", noise_sigma=100.0)
     mean = jnp.array([0.3, -0.3])
     zeros = jnp.zeros(2)
     keys = jax.random.split(jax.random.key(2), 64)
@@ -207,14 +211,14 @@ def test_critic_apply_with_hand_set_weights():
 
 
 def test_td3_td_target_takes_min_of_twins():
-    cfg = dataclasses.replace(AgentConfig(), gamma=0.5)
+    cfg = TD3Settings(gamma=0.5)
     y = td3.td_target(cfg, jnp.array([3.0, 1.0]), jnp.array([2.0, 5.0]), jnp.array([1.0, 1.0]), jnp.array([0.0, 1.0]))
     # min = [2, 1]; y = [1 + 0.5*1*2, 1 + 0.5*0*1] = [2, 1]
     np.testing.assert_allclose(np.asarray(y), [2.0, 1.0])
 
 
 def test_td3_smoothed_target_action_clips_noise_and_action():
-    cfg = dataclasses.replace(AgentConfig(), target_noise=100.0, target_noise_clip=0.5)
+    cfg = TD3Settings(target_noise=100.0, target_noise_clip=0.5)
     a = jnp.asarray(np.linspace(-0.9, 0.9, 128, dtype=np.float32).reshape(64, 2))
     out = np.asarray(td3.smoothed_target_action(cfg, a, jax.random.key(0)))
     an = np.asarray(a)
@@ -233,10 +237,10 @@ def test_td3_smoothed_target_action_clips_noise_and_action():
 
 
 def test_td3_actor_due_every_policy_delay():
-    cfg = dataclasses.replace(AgentConfig(), policy_delay=2)
+    cfg = TD3Settings(policy_delay=2)
     due = [bool(td3.actor_due(cfg, jnp.int32(n))) for n in range(1, 7)]
     assert due == [False, True, False, True, False, True]  # updates 2, 4, 6
-    cfg3 = dataclasses.replace(AgentConfig(), policy_delay=3)
+    cfg3 = TD3Settings(policy_delay=3)
     assert [bool(td3.actor_due(cfg3, jnp.int32(n))) for n in range(1, 7)] == [False, False, True, False, False, True]
 
 
@@ -298,7 +302,7 @@ def test_td3_critic_loss_by_hand():
 
 
 def test_ddpg_td_target_by_hand():
-    cfg = dataclasses.replace(AgentConfig(), gamma=0.5)
+    cfg = DDPGSettings(gamma=0.5)
     y = ddpg.td_target(cfg, jnp.array([2.0, 4.0, -2.0]), jnp.array([1.0, -1.0, 0.0]), jnp.array([0.0, 1.0, 0.0]))
     # [1 + 0.5*2, -1 + 0, 0 + 0.5*-2] = [2, -1, -1]
     np.testing.assert_allclose(np.asarray(y), [2.0, -1.0, -1.0])
@@ -341,7 +345,7 @@ def test_ddpg_critic_loss_by_hand():
 
 
 def test_dqn_epsilon_schedule():
-    cfg = dataclasses.replace(AgentConfig(), warmup_steps=100, eps_start=1.0, eps_decay=0.5, eps_end=0.05)
+    cfg = DQNSettings(warmup_steps=100, eps_start=1.0, eps_decay=0.5, eps_end=0.05)
     eps = {s: float(dqn.epsilon(cfg, s)) for s in (0, 50, 100, 101, 102, 103, 110, 10_000)}
     assert eps[0] == 1.0 and eps[50] == 1.0 and eps[100] == 1.0  # no decay during warm-up
     assert eps[101] == pytest.approx(0.5)  # 1 * 0.5^1
@@ -355,7 +359,7 @@ def test_dqn_td_target_plain_and_double():
     q_target_next = jnp.array([[1.0, 5.0, 2.0], [3.0, 0.0, 4.0]])
     q_online_next = jnp.array([[4.0, 0.0, 1.0], [0.0, 2.0, 1.0]])
     r, done = jnp.array([1.0, 2.0]), jnp.array([0.0, 0.0])
-    cfg = dataclasses.replace(AgentConfig(), gamma=0.5)
+    cfg = DQNSettings(gamma=0.5)
     # plain: max target = [5, 4] -> [1 + 2.5, 2 + 2] = [3.5, 4]
     np.testing.assert_allclose(np.asarray(dqn.td_target(cfg, q_target_next, q_online_next, r, done)), [3.5, 4.0])
     # double: online argmax = [0, 1] -> target there = [1, 0] -> [1 + 0.5, 2 + 0] = [1.5, 2]

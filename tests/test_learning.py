@@ -13,10 +13,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from morlnav.api import train
 from morlnav.evaluate.run import evaluate_run
 from morlnav.evaluate.suite import evaluate
-from morlnav.train.config import build_config
-from morlnav.train.runner import env_params, train
+from morlnav.runs.config import build_config, env_params
 
 SETTINGS = {"agent.hidden": [32, 32], "agent.warmup_steps": 1000, "agent.buffer_size": 20000,
             "env.timeout": 20.0, "train.tensorboard": False, "train.checkpoint_every": 250}

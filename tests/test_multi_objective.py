@@ -6,7 +6,6 @@ Expected numbers are literals worked by hand in the comments beside them.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import math
 import shutil
@@ -18,8 +17,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from morlnav.agents import AgentConfig, envelope_dqn, make_agent, mo_td3, with_preference
+from morlnav.agents import MultiObjectiveSettings, envelope_dqn, make_agent, mo_td3, with_preference
+from morlnav.agents.envelope_dqn import EnvelopeSettings
 from morlnav.agents.mo_ddpg import td_target as mo_ddpg_target
+from morlnav.agents.mo_td3 import MOTD3Settings
 from morlnav.agents.preferences import (
     NAMED_PREFERENCES,
     PreferenceError,
@@ -32,15 +33,16 @@ from morlnav.agents.preferences import (
     weight_grid,
 )
 from morlnav.agents.replay import Batch
+from morlnav.api import train
 from morlnav.cli.main import app
 from morlnav.evaluate import pareto
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.runs import WEIGHT_COLUMNS
+from morlnav.runs.config import ConfigError, build_config
 from morlnav.sim.core import OBS_SIZE
-from morlnav.train.config import ConfigError, build_config
-from morlnav.train.runner import WEIGHT_COLUMNS, train
 
 cli = CliRunner()
-CFG = dataclasses.replace(AgentConfig(), gamma=0.9)
+CFG = MOTD3Settings(gamma=0.9)
 
 
 # ----------------------------------------------------------------------------- MO-TD3 target
@@ -89,7 +91,7 @@ ENV_Q = jnp.array([
 
 
 def test_envelope_target_maximises_over_actions_and_preferences():
-    cfg = dataclasses.replace(AgentConfig(), gamma=0.5)
+    cfg = EnvelopeSettings(gamma=0.5)
     r = jnp.array([1.0, 0.0, 0.0, 0.0])
     y = envelope_dqn.envelope_target(cfg, ENV_W, ENV_Q, ENV_Q, r, jnp.float32(0.0))
     # Copy 0, w = (1, 0, 0, 0): scores 3, 1, 0, 5 -> (w_1, action 1) = (5, -1, 0, 0), not its own best (3, 0, 0, 0);
@@ -102,7 +104,7 @@ def test_envelope_target_maximises_over_actions_and_preferences():
 
 
 def test_envelope_target_double_selects_with_one_network_and_evaluates_with_the_other():
-    cfg = dataclasses.replace(AgentConfig(), gamma=1.0)
+    cfg = EnvelopeSettings(gamma=1.0)
     select = ENV_Q.at[0, 0, 0].set(9.0)  # the selecting network prefers (w_0, action 0) for copy 0
     y = envelope_dqn.envelope_target(cfg, ENV_W, ENV_Q, select, jnp.zeros(4), 0.0)
     # Copy 0 evaluates the chosen (w_0, action 0) with the evaluating network: (3, 0, 0, 0).
@@ -110,7 +112,7 @@ def test_envelope_target_double_selects_with_one_network_and_evaluates_with_the_
 
 
 def test_homotopy_lambda_goes_linearly_from_zero_to_one():
-    cfg = dataclasses.replace(AgentConfig(), homotopy_steps=100)
+    cfg = EnvelopeSettings(homotopy_steps=100)
     got = [float(envelope_dqn.homotopy_lambda(cfg, u)) for u in (0, 25, 100, 1000)]
     assert got == [0.0, 0.25, 1.0, 1.0]
 
@@ -222,7 +224,7 @@ def test_dominance_margin():
 
 @pytest.mark.parametrize("algo", ["mo-td3", "mo-ddpg", "envelope-dqn"])
 def test_mo_agents_update_and_condition_on_the_preference(algo):
-    cfg = dataclasses.replace(AgentConfig(), hidden=(16, 16), batch_size=4, relabel_weights=3)
+    cfg = MultiObjectiveSettings(hidden=(16, 16), batch_size=4, relabel_weights=3)
     agent = make_agent(algo, cfg)
     assert agent.objectives == 4
     state = agent.init(jax.random.PRNGKey(0))

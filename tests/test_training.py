@@ -27,12 +27,13 @@ import pytest
 from typer.testing import CliRunner
 
 from morlnav.cli.main import app
+from morlnav.runs import checkpoint as ckpt
+from morlnav.runs import load_policy, read_config
+from morlnav.runs.checkpoint import CheckpointError
+from morlnav.runs.config import PRESETS, ConfigError, build_config, parse_set
+from morlnav.runs.logs import EPISODE_COLUMNS as CSV_COLUMNS
 from morlnav.sim.stage import available_stages
-from morlnav.train import checkpoint as ckpt
-from morlnav.train import runner
-from morlnav.train.checkpoint import CheckpointError
-from morlnav.train.config import PRESETS, ConfigError, build_config, parse_set
-from morlnav.train.runner import CSV_COLUMNS, Trainer, load_policy, train
+from morlnav.train.runner import Trainer, train
 
 cli = CliRunner()
 
@@ -277,7 +278,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(dqn_pair, compile_cach
     cfg, straight = dqn_pair
     run_dir = tmp_path / "run"
     code = textwrap.dedent(f"""
-        from morlnav.train.config import build_config
+        from morlnav.runs.config import build_config
         from morlnav.train.runner import train
         cfg = build_config("dqn", {DQN_STAGE!r}, preset="tuned", episodes={cfg.episodes}, seeds=[0, 1],
                            settings={DQN_SETTINGS!r})
@@ -400,15 +401,21 @@ def test_corrupt_checkpoint_is_refused(td3_run, tmp_path):
     assert path.read_bytes() == corrupted
     assert (run_dir / "checkpoints" / ckpt.LATEST).read_bytes() == latest_before
     assert (run_dir / "episodes.csv").read_bytes() == csv_before
-    with pytest.raises(CheckpointError, match=path.name):
-        load_policy(run_dir)
+    # the policy file beside it still serves eval: it does not need the checkpoint ...
+    assert load_policy(run_dir)[0] == cfg
 
     res = cli.invoke(app, [*cli_train_args(run_dir, cfg.episodes + 3), "--resume"])
     assert_one_line_error(res, path.name, "corrupt")
     assert path.read_bytes() == corrupted
     assert (run_dir / "episodes.csv").read_bytes() == csv_before
+    # ... until it is corrupt too: then the error names both files
+    policy = run_dir / "policies" / json.loads(latest_before)["policy"]
+    policy.write_bytes(policy.read_bytes()[:-50])
+    with pytest.raises(CheckpointError, match=policy.name) as info:
+        load_policy(run_dir)
+    assert path.name in str(info.value)
     res = cli.invoke(app, ["eval", str(run_dir), "--episodes", "2"])
-    assert_one_line_error(res, path.name)
+    assert_one_line_error(res, policy.name, path.name)
 
 
 def test_failed_resume_leaves_config_yaml_alone(td3_run, tmp_path):
@@ -446,8 +453,13 @@ def test_truncated_missing_and_unreadable_checkpoints(td3_run, tmp_path):
     (ckpt_dir / ckpt.LATEST).write_text("{not json")
     with pytest.raises(CheckpointError, match=ckpt.LATEST):
         ckpt.load(ckpt_dir, template)
+    # resuming recovers from the newest checkpoint that verifies (the older one), saying so,
+    # and re-creates the episodes after it exactly
     res = cli.invoke(app, [*cli_train_args(run_dir), "--resume"])
-    assert_one_line_error(res, ckpt.LATEST)
+    assert res.exit_code == 0, res.output
+    warning = [line for line in res.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warning) == 1 and ckpt.LATEST in warning[0] and "ckpt-00000006.npz" in warning[0], res.stderr
+    assert comparable_rows(run_dir) == comparable_rows(straight)
 
     # a checkpoint of another shape (the two-seed template) names the leaf
     shutil.rmtree(ckpt_dir)
@@ -598,7 +610,7 @@ def test_cli_refuses_to_overwrite_an_existing_run(td3_run, tmp_path):
     # --force replaces the run (seed 1, fewer episodes: a different config of the same shape)
     res = cli.invoke(app, [*cli_train_args(run_dir, episodes=2, seed=1), "--force"])
     assert res.exit_code == 0, res.output
-    assert runner.read_config(run_dir) == td3_cfg(2, seeds=(1,))
+    assert read_config(run_dir) == td3_cfg(2, seeds=(1,))
     rows = read_rows(run_dir)
     assert [(r["seed"], r["episode"]) for r in rows] == [("1", "1"), ("1", "2")]
     assert sorted(p.name for p in (run_dir / "checkpoints").iterdir()) == ["ckpt-00000002.npz", ckpt.LATEST]

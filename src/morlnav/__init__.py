@@ -1,20 +1,10 @@
 """morlnav: single- and multi-objective deep RL for TurtleBot3 navigation on a JAX simulator.
 
 ``import morlnav`` registers the Gymnasium ids (``morlnav/StageB-v0`` and friends, see
-:mod:`morlnav.envs.registration`).
-
-On import, JAX's CPU async dispatch is turned off (unless ``MORLNAV_ASYNC_DISPATCH=1``):
-an environment steps one small computation at a time, and waiting for each on another
-thread made a single env ~1.6x slower on 2 cores (docs/BENCHMARKS.md). JAX reads the flag
-when it creates its CPU backend, so it has no effect if JAX already ran a computation.
+:mod:`morlnav.envs.registration`) and changes no process-wide setting: JAX's config is as
+it was, and its backend is not started. The single Gymnasium env asks for JAX's
+synchronous CPU dispatch when it is made (:func:`morlnav.envs.dispatch.prefer_synchronous_dispatch`).
 """
-
-import os as _os
-
-import jax as _jax
-
-if _os.environ.get("MORLNAV_ASYNC_DISPATCH", "0") != "1":
-    _jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 from morlnav.envs.nav_env import MONavEnv, NavEnv
 from morlnav.envs.registration import env_ids, register_envs

@@ -1,6 +1,6 @@
 """What every agent offers the training loop, and the settings they share.
 
-An agent is a bundle of pure functions built from an :class:`AgentConfig` (see
+An agent is a bundle of pure functions built from its algorithm's settings (see
 :func:`morlnav.agents.make_agent`); its state is a pytree. The loop never looks inside it.
 """
 
@@ -14,49 +14,39 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from morlnav.settings import setting
+from morlnav.sim.rewards import N_OBJECTIVES, OBJECTIVES
+
 
 @dataclasses.dataclass(frozen=True)
-class AgentConfig:
-    """Learning settings (the ``agent:`` section of a run's config).
+class AgentSettings:
+    """The learning settings every algorithm has (the ``agent:`` section of a run's config).
 
-    Keys that an algorithm does not use are ignored by it (DQN has no actor; DDPG and TD3
-    have no epsilon). The defaults are the reference code's (SPEC §4).
+    Each algorithm extends it with its own (:class:`morlnav.agents.dqn.DQNSettings`, ...);
+    the defaults are the reference code's (docs/TRAINING.md).
     """
 
-    hidden: tuple[int, ...] = (512, 512)
-    batch_size: int = 128
-    buffer_size: int = 1_000_000
-    gamma: float = 0.99
-    lr: float = 0.003  # critic (and actor, unless actor_lr is set); AdamW
-    actor_lr: float = 0.0  # 0: the same as lr
-    weight_decay: float = 0.01  # AdamW's decoupled decay (PyTorch's default)
-    max_grad_norm: float = 0.0  # 0: no clipping
-    tau: float = 0.003
-    warmup_steps: int = 25_000  # uniform random actions, no updates
-    train_every: int = 1  # environment steps between rounds of updates
-    gradient_steps: int = 1  # updates per round
-    reward_scale: float = 1.0  # learning only; every logged return is in raw units
-    # Multi-objective (MO-TD3, MO-DDPG, Envelope MO-DQN)
-    component_scale: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)  # per objective, on top of reward_scale
-    relabel_weights: int = 2  # preferences each sampled transition is trained under (batch x this)
-    homotopy_steps: int = 100_000  # Envelope: gradient steps for lambda to go from 0 to 1
-    # DQN
-    target_update_every: int = 1000  # gradient steps between hard target copies
-    eps_start: float = 1.0
-    eps_decay: float = 0.9995  # per environment step after warm-up
-    eps_end: float = 0.05
-    dqn_loss: str = "mse"  # mse | huber
-    double_dqn: bool = False
-    # DDPG and TD3
-    critic_loss: str = "huber"  # huber | mse
-    exploration: str = "ou"  # ou | gaussian
-    ou_theta: float = 0.15
-    ou_sigma: float = 0.1
-    noise_sigma: float = 0.1  # gaussian exploration
-    # TD3
-    target_noise: float = 0.2
-    target_noise_clip: float = 0.5
-    policy_delay: int = 2
+    hidden: tuple[int, ...] = setting((512, 512), item_ge=2, note="layer widths")
+    batch_size: int = setting(128, ge=1)
+    buffer_size: int = setting(1_000_000, ge=1)
+    gamma: float = setting(0.99, ge=0.0, le=1.0)
+    lr: float = setting(0.003, gt=0.0)  # AdamW; the critic's (and the actor's, unless actor_lr is set)
+    weight_decay: float = setting(0.01, ge=0.0)  # AdamW's decoupled decay (PyTorch's default)
+    max_grad_norm: float = setting(0.0, ge=0.0, note="0: no clipping")
+    warmup_steps: int = setting(25_000, ge=0)  # uniform random actions, no updates
+    train_every: int = setting(1, ge=1)  # environment steps between rounds of updates
+    gradient_steps: int = setting(1, ge=1)  # updates per round
+    reward_scale: float = setting(1.0, gt=0.0)  # learning only; every logged return is in raw units
+
+
+@dataclasses.dataclass(frozen=True)
+class MultiObjectiveSettings(AgentSettings):
+    """The settings a preference-conditioned learner adds."""
+
+    # per objective, on top of reward_scale (learning only)
+    component_scale: tuple[float, ...] = setting((1.0,) * N_OBJECTIVES, length=N_OBJECTIVES, item_gt=0.0,
+                                                 note=", ".join(OBJECTIVES))
+    relabel_weights: int = setting(2, ge=1)  # preferences each sampled transition is trained under (batch x this)
 
 
 class Agent(NamedTuple):
@@ -72,10 +62,11 @@ class Agent(NamedTuple):
       ``actor_loss`` and ``actor_updated`` (0/1).
     - ``policy_params(state)`` and ``greedy(policy_params, obs) -> env_action``: the
       deterministic policy, for evaluation and deployment. A multi-objective agent's
-      policy parameters are ``{"net": ..., "w": (4,)}``: set ``w`` to choose the
-      preference (:func:`with_preference`).
-    - ``objectives``: 1 (scalar reward) or 4 (vector reward, preference-conditioned);
-      ``preference(state) -> (4,)``: the preference of the current episode (multi-objective).
+      policy parameters are ``{"net": ..., "w": (N_OBJECTIVES,)}``: set ``w`` to choose
+      the preference (:func:`with_preference`).
+    - ``objectives``: 1 (scalar reward) or ``N_OBJECTIVES`` (vector reward,
+      preference-conditioned); ``preference(state) -> (N_OBJECTIVES,)``: the preference of
+      the current episode (multi-objective).
     """
 
     name: str
@@ -92,7 +83,7 @@ class Agent(NamedTuple):
     preference: Callable | None = None
 
 
-def optimiser(cfg: AgentConfig, lr: float | None = None) -> optax.GradientTransformation:
+def optimiser(cfg: AgentSettings, lr: float | None = None) -> optax.GradientTransformation:
     """AdamW at ``lr`` (default ``cfg.lr``), with global-norm clipping first when ``max_grad_norm > 0``."""
     adam = optax.adamw(cfg.lr if lr is None else lr, weight_decay=cfg.weight_decay)
     if cfg.max_grad_norm > 0:
@@ -100,7 +91,7 @@ def optimiser(cfg: AgentConfig, lr: float | None = None) -> optax.GradientTransf
     return adam
 
 
-def actor_optimiser(cfg: AgentConfig) -> optax.GradientTransformation:
+def actor_optimiser(cfg) -> optax.GradientTransformation:
     """The actor's optimiser: as the critic's, at ``actor_lr`` when that is set."""
     return optimiser(cfg, cfg.actor_lr if cfg.actor_lr > 0 else cfg.lr)
 
@@ -112,17 +103,17 @@ def regression_loss(kind: str, pred, target):
     return jnp.mean(jnp.square(pred - target))
 
 
-def scalar_rewards(cfg: AgentConfig, reward_vectors):
+def scalar_rewards(cfg: AgentSettings, reward_vectors):
     """The learning reward: the plain sum of the components (the scalar reward), scaled."""
     return cfg.reward_scale * jnp.sum(reward_vectors, axis=-1)
 
 
 def with_preference(policy_params, w):
     """Multi-objective policy parameters (leading seed axis ``S``) set to the preference
-    ``w`` (``(4,)``, the same for every seed, or ``(S, 4)``)."""
+    ``w`` (``(N_OBJECTIVES,)``, the same for every seed, or ``(S, N_OBJECTIVES)``)."""
     net = policy_params["net"]
     n = jax.tree_util.tree_leaves(net)[0].shape[0]
-    w = jnp.broadcast_to(jnp.asarray(w, jnp.float32), (n, 4))
+    w = jnp.broadcast_to(jnp.asarray(w, jnp.float32), (n, N_OBJECTIVES))
     return {"net": net, "w": w}
 
 
@@ -132,7 +123,7 @@ def restart_nothing(state, key):
     return state
 
 
-def vector_rewards(cfg: AgentConfig, reward_vectors):
+def vector_rewards(cfg: MultiObjectiveSettings, reward_vectors):
     """The multi-objective learning reward: each component scaled by ``reward_scale`` times
     its ``component_scale``."""
     return cfg.reward_scale * jnp.asarray(cfg.component_scale, jnp.float32) * reward_vectors
@@ -141,3 +132,25 @@ def vector_rewards(cfg: AgentConfig, reward_vectors):
 def uniform_continuous(key) -> tuple[Any, Any]:
     a = jax.random.uniform(key, (2,), jnp.float32, -1.0, 1.0)
     return a, a
+
+
+@dataclasses.dataclass(frozen=True)
+class Algorithm:
+    """A learning algorithm as the rest of morlnav sees it: one registry entry
+    (:func:`morlnav.agents.register`).
+
+    - ``name``: what ``--algo`` takes;
+    - ``make(settings) -> Agent``: builds the agent from an instance of ``settings``;
+    - ``settings``: its settings dataclass (an :class:`AgentSettings` subclass, fields made
+      with :func:`morlnav.settings.setting`);
+    - ``extends``: the algorithm whose preset sections apply first (``td3`` for ``mo-td3``);
+    - ``multi_objective``: learns the vector reward with one preference-conditioned model;
+    - ``summary``: one line for help texts.
+    """
+
+    name: str
+    make: Callable[[Any], Agent]
+    settings: type = AgentSettings
+    extends: str | None = None
+    multi_objective: bool = False
+    summary: str = ""

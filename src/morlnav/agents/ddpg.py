@@ -1,12 +1,13 @@
 """DDPG: deterministic actor, one critic, soft targets, Ornstein-Uhlenbeck exploration.
 
-Reference settings (SPEC §4): actor 44 -> 512 -> 512 -> 2 (tanh); critic with a state and
-an action branch of 256 units concatenated, then 512; Huber loss; OU noise theta 0.15,
-sigma 0.1; tau 0.003.
+The reference code's settings (the ``reference`` preset): actor 44 -> 512 -> 512 -> 2
+(tanh); critic with a state and an action branch of 256 units concatenated, then 512;
+Huber loss; OU noise theta 0.15, sigma 0.1; tau 0.003.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -16,7 +17,7 @@ import optax
 from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
-    AgentConfig,
+    Algorithm,
     actor_optimiser,
     optimiser,
     regression_loss,
@@ -24,9 +25,19 @@ from morlnav.agents.base import (
     uniform_continuous,
 )
 from morlnav.agents.networks import actor_apply, critic_apply, critic_init, mlp_init, soft_update
+from morlnav.settings import setting
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGSettings(noise.NoiseSettings):
+    """DDPG's settings: the shared ones, the exploration noise, and these."""
+
+    actor_lr: float = setting(0.0, ge=0.0, note="0: the same as agent.lr")
+    tau: float = setting(0.003, ge=0.0, le=1.0)  # Polyak averaging of the targets
+    critic_loss: str = setting("huber", choices=("huber", "mse"))
 
 
 class DDPGState(NamedTuple):
@@ -40,12 +51,12 @@ class DDPGState(NamedTuple):
     updates: jax.Array  # () int32
 
 
-def td_target(cfg: AgentConfig, q_next, reward, done):
+def td_target(cfg: DDPGSettings, q_next, reward, done):
     """``r + gamma (1 - done) Q_target(s', mu_target(s'))``."""
     return reward + cfg.gamma * (1.0 - done) * q_next
 
 
-def make(cfg: AgentConfig) -> Agent:
+def make(cfg: DDPGSettings) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
@@ -86,3 +97,6 @@ def make(cfg: AgentConfig) -> Agent:
         random_action=uniform_continuous, episode_start=noise.restart,
         update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
     )
+
+
+ALGORITHM = Algorithm("ddpg", make, DDPGSettings, summary="deterministic actor, one critic (scalar reward)")

@@ -1,23 +1,45 @@
 """DQN for the five discrete actions: Q-network, hard-copied target, epsilon-greedy.
 
-Reference settings (SPEC §4): MLP 44 -> 512 -> 512 -> 5, MSE loss, target copied every
-1000 gradient steps, epsilon from 1.0 multiplied by 0.9995 per environment step (counted
-from the end of warm-up) down to 0.05.
+The reference code's settings (the ``reference`` preset): MLP 44 -> 512 -> 512 -> 5, MSE
+loss, target copied every 1000 gradient steps, epsilon from 1.0 multiplied by 0.9995 per
+environment step (counted from the end of warm-up) down to 0.05.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
-from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, restart_nothing, scalar_rewards
+from morlnav.agents.base import (
+    Agent,
+    AgentSettings,
+    Algorithm,
+    optimiser,
+    regression_loss,
+    restart_nothing,
+    scalar_rewards,
+)
 from morlnav.agents.networks import hard_update, mlp_apply, mlp_init
-from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
+from morlnav.settings import setting
+from morlnav.sim.core import N_DISCRETE, OBS_SIZE, discrete_action
 
-N_ACTIONS = DISCRETE_ACTIONS.shape[0]
+N_ACTIONS = N_DISCRETE
+
+
+@dataclasses.dataclass(frozen=True)
+class DQNSettings(AgentSettings):
+    """DQN's settings: the shared ones and these."""
+
+    target_update_every: int = setting(1000, ge=1)  # gradient steps between hard target copies
+    eps_start: float = setting(1.0, ge=0.0, le=1.0)
+    eps_decay: float = setting(0.9995, ge=0.0, le=1.0)  # per environment step after warm-up
+    eps_end: float = setting(0.05, ge=0.0, le=1.0)
+    dqn_loss: str = setting("mse", choices=("mse", "huber"))
+    double_dqn: bool = setting(False)
 
 
 class DQNState(NamedTuple):
@@ -27,13 +49,13 @@ class DQNState(NamedTuple):
     updates: jax.Array  # () int32, gradient steps taken
 
 
-def epsilon(cfg: AgentConfig, step):
+def epsilon(cfg: DQNSettings, step):
     """Exploration rate at global environment ``step`` (warm-up steps do not decay it)."""
     t = jnp.maximum(jnp.asarray(step, jnp.float32) - cfg.warmup_steps, 0.0)
     return jnp.maximum(cfg.eps_end, cfg.eps_start * jnp.power(cfg.eps_decay, t))
 
 
-def td_target(cfg: AgentConfig, q_target_next, q_online_next, reward, done):
+def td_target(cfg: DQNSettings, q_target_next, q_online_next, reward, done):
     """``r + gamma (1 - done) max_a Q_target(s', a)`` (double DQN: the online argmax)."""
     if cfg.double_dqn:
         best = jnp.take_along_axis(q_target_next, jnp.argmax(q_online_next, -1)[..., None], -1)[..., 0]
@@ -42,7 +64,7 @@ def td_target(cfg: AgentConfig, q_target_next, q_online_next, reward, done):
     return reward + cfg.gamma * (1.0 - done) * best
 
 
-def make(cfg: AgentConfig) -> Agent:
+def make(cfg: DQNSettings) -> Agent:
     tx = optimiser(cfg)
     sizes = [OBS_SIZE, *cfg.hidden, N_ACTIONS]
 
@@ -54,17 +76,17 @@ def make(cfg: AgentConfig) -> Agent:
         return jnp.argmax(mlp_apply(q, obs), axis=-1)
 
     def greedy(q, obs):
-        return DISCRETE_ACTIONS[greedy_index(q, obs)]
+        return discrete_action(greedy_index(q, obs))
 
     def explore(state, obs, key, step):
         k_coin, k_pick = jax.random.split(key)
         random_i = jax.random.randint(k_pick, (), 0, N_ACTIONS)
         i = jnp.where(jax.random.uniform(k_coin) < epsilon(cfg, step), random_i, greedy_index(state.q, obs))
-        return DISCRETE_ACTIONS[i], i.astype(jnp.float32)[None], state
+        return discrete_action(i), i.astype(jnp.float32)[None], state
 
     def random_action(key):
         i = jax.random.randint(key, (), 0, N_ACTIONS)
-        return DISCRETE_ACTIONS[i], i.astype(jnp.float32)[None]
+        return discrete_action(i), i.astype(jnp.float32)[None]
 
     def loss_fn(q, q_target, batch):
         reward = scalar_rewards(cfg, batch.reward)
@@ -90,3 +112,6 @@ def make(cfg: AgentConfig) -> Agent:
         random_action=random_action, episode_start=restart_nothing, update=update,
         policy_params=lambda s: s.q, greedy=greedy,
     )
+
+
+ALGORITHM = Algorithm("dqn", make, DQNSettings, summary="Q-network over the five discrete actions (scalar reward)")

@@ -1,6 +1,6 @@
 """Envelope MO-DQN (Yang, Sun and Narasimhan 2019) for the five discrete actions.
 
-One network ``Q(s, w)`` gives a 4-vector per action (goal, safety, speed, smoothness).
+One network ``Q(s, w)`` gives a vector of the objectives per action (goal, safety, speed, smoothness).
 The preference ``w`` is drawn per episode from the whole simplex; behaviour is
 epsilon-greedy on ``argmax_a w . Q(s, a, w)``.
 
@@ -19,20 +19,29 @@ Target copies and epsilon as in :mod:`morlnav.agents.dqn`.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
-from morlnav.agents.base import Agent, AgentConfig, optimiser, regression_loss, vector_rewards
-from morlnav.agents.dqn import epsilon
+from morlnav.agents.base import Agent, Algorithm, MultiObjectiveSettings, optimiser, regression_loss, vector_rewards
+from morlnav.agents.dqn import DQNSettings, epsilon
 from morlnav.agents.networks import hard_update, mlp_apply, mlp_init, with_weights
 from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
-from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
+from morlnav.settings import setting
+from morlnav.sim.core import N_DISCRETE, OBS_SIZE, discrete_action
 
-N_ACTIONS = DISCRETE_ACTIONS.shape[0]
+N_ACTIONS = N_DISCRETE
 IN_DIM = OBS_SIZE + N_OBJECTIVES
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvelopeSettings(DQNSettings, MultiObjectiveSettings):
+    """Envelope MO-DQN's settings: DQN's, the multi-objective ones and the homotopy."""
+
+    homotopy_steps: int = setting(100_000, ge=1)  # gradient steps for lambda to go from 0 to 1
 
 
 class EnvelopeState(NamedTuple):
@@ -44,12 +53,12 @@ class EnvelopeState(NamedTuple):
 
 
 def q_values(q, obs, w):
-    """``Q(s, ., w)``: ``(..., N_ACTIONS, 4)``."""
+    """``Q(s, ., w)``: ``(..., N_ACTIONS, N_OBJECTIVES)``."""
     out = mlp_apply(q, with_weights(obs, w))
     return out.reshape(*out.shape[:-1], N_ACTIONS, N_OBJECTIVES)
 
 
-def envelope_target(cfg: AgentConfig, w, q_next_eval, q_next_select, reward, done):
+def envelope_target(cfg: EnvelopeSettings, w, q_next_eval, q_next_select, reward, done):
     """The envelope target for one transition trained under ``K`` preferences.
 
     Args:
@@ -69,15 +78,15 @@ def envelope_target(cfg: AgentConfig, w, q_next_eval, q_next_select, reward, don
     return reward + cfg.gamma * (1.0 - done) * chosen
 
 
-def homotopy_lambda(cfg: AgentConfig, updates):
+def homotopy_lambda(cfg: EnvelopeSettings, updates):
     """The weight of the scalarised loss after ``updates`` gradient steps: 0 -> 1 linearly."""
     return jnp.clip(jnp.asarray(updates, jnp.float32) / cfg.homotopy_steps, 0.0, 1.0)
 
 
-def make(cfg: AgentConfig) -> Agent:
+def make(cfg: EnvelopeSettings) -> Agent:
     tx = optimiser(cfg)
     sizes = [IN_DIM, *cfg.hidden, N_ACTIONS * N_OBJECTIVES]
-    k_rel = cfg.relabel_weights
+    n_relabel = cfg.relabel_weights
 
     def init(key):
         k_q, k_w = jax.random.split(key)
@@ -88,34 +97,34 @@ def make(cfg: AgentConfig) -> Agent:
         return jnp.argmax(scalarise(w[..., None, :], q_values(q, obs, w), cfg.component_scale), axis=-1)
 
     def greedy(policy_params, obs):
-        return DISCRETE_ACTIONS[greedy_index(policy_params["net"], obs, policy_params["w"])]
+        return discrete_action(greedy_index(policy_params["net"], obs, policy_params["w"]))
 
     def explore(state, obs, key, step):
         k_coin, k_pick = jax.random.split(key)
         random_i = jax.random.randint(k_pick, (), 0, N_ACTIONS)
         greedy_i = greedy_index(state.q, obs, state.w)
         i = jnp.where(jax.random.uniform(k_coin) < epsilon(cfg, step), random_i, greedy_i)
-        return DISCRETE_ACTIONS[i], i.astype(jnp.float32)[None], state
+        return discrete_action(i), i.astype(jnp.float32)[None], state
 
     def random_action(key):
         i = jax.random.randint(key, (), 0, N_ACTIONS)
-        return DISCRETE_ACTIONS[i], i.astype(jnp.float32)[None]
+        return discrete_action(i), i.astype(jnp.float32)[None]
 
     def episode_start(state, key):
         return state._replace(w=sample_weights(key))
 
     def loss_fn(q, state, batch, w, lam):
-        b = batch.reward.shape[0] // k_rel
+        b = batch.reward.shape[0] // n_relabel
         # Next values of every transition under every preference of its set: (B, K, A, 4).
-        next_obs = batch.next_obs.reshape(b, k_rel, -1)
-        w_set = w.reshape(b, k_rel, N_OBJECTIVES)
+        next_obs = batch.next_obs.reshape(b, n_relabel, -1)
+        w_set = w.reshape(b, n_relabel, N_OBJECTIVES)
         q_eval = q_values(state.q_target, next_obs, w_set)
         q_select = q_values(q, next_obs, w_set) if cfg.double_dqn else q_eval
         y = jax.vmap(lambda ws, qe, qs, r, d: envelope_target(cfg, ws, qe, qs, r, d))(
             w_set, q_eval, jax.lax.stop_gradient(q_select),
-            vector_rewards(cfg, batch.reward).reshape(b, k_rel, N_OBJECTIVES)[:, 0],
-            batch.done.reshape(b, k_rel)[:, 0])
-        y = jax.lax.stop_gradient(y.reshape(b * k_rel, N_OBJECTIVES))
+            vector_rewards(cfg, batch.reward).reshape(b, n_relabel, N_OBJECTIVES)[:, 0],
+            batch.done.reshape(b, n_relabel)[:, 0])
+        y = jax.lax.stop_gradient(y.reshape(b * n_relabel, N_OBJECTIVES))
         taken = batch.action[:, 0].astype(jnp.int32)
         pred = jnp.take_along_axis(q_values(q, batch.obs, w), taken[:, None, None], axis=-2)[:, 0]  # (B*K, 4)
         vector_loss = regression_loss(cfg.dqn_loss, pred, y)
@@ -123,7 +132,7 @@ def make(cfg: AgentConfig) -> Agent:
         return (1.0 - lam) * vector_loss + lam * scalar_loss
 
     def update(state, batch, key):
-        batch, w = relabel(key, batch, k_rel)
+        batch, w = relabel(key, batch, n_relabel)
         lam = homotopy_lambda(cfg, state.updates)
         loss, grads = jax.value_and_grad(loss_fn)(state.q, state, batch, w, lam)
         changes, opt = tx.update(grads, state.opt, state.q)
@@ -139,3 +148,7 @@ def make(cfg: AgentConfig) -> Agent:
         policy_params=lambda s: {"net": s.q, "w": s.w}, greedy=greedy,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
     )
+
+
+ALGORITHM = Algorithm("envelope-dqn", make, EnvelopeSettings, extends="dqn", multi_objective=True,
+                      summary="Envelope Q-learning over the five discrete actions (vector reward)")

@@ -1,6 +1,6 @@
 """MO-DDPG: one preference-conditioned DDPG for every trade-off of the four objectives.
 
-Actor ``pi(s, w)``, one critic ``Q(s, a, w)`` in R^4; ``w`` drawn per episode from the
+Actor ``pi(s, w)``, one critic ``Q(s, a, w)`` in R^N_OBJECTIVES; ``w`` drawn per episode from the
 whole simplex; each sampled transition relabelled with ``relabel_weights`` fresh
 preferences; vector target ``r + gamma (1 - done) Q'(s', pi'(s', w), w)``; the actor
 maximises ``w . Q`` (scaled components unscaled by :func:`~morlnav.agents.preferences.scalarise`).
@@ -8,6 +8,7 @@ maximises ``w . Q`` (scaled components unscaled by :func:`~morlnav.agents.prefer
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -17,13 +18,15 @@ import optax
 from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
-    AgentConfig,
+    Algorithm,
+    MultiObjectiveSettings,
     actor_optimiser,
     optimiser,
     regression_loss,
     uniform_continuous,
     vector_rewards,
 )
+from morlnav.agents.ddpg import DDPGSettings
 from morlnav.agents.networks import (
     actor_apply,
     conditioned_actor_apply,
@@ -40,6 +43,11 @@ ACT_DIM = 2
 IN_DIM = OBS_SIZE + N_OBJECTIVES
 
 
+@dataclasses.dataclass(frozen=True)
+class MODDPGSettings(DDPGSettings, MultiObjectiveSettings):
+    """MO-DDPG's settings: DDPG's and the multi-objective ones."""
+
+
 class MODDPGState(NamedTuple):
     actor: list
     critic: dict  # Q(s, a, w) in R^4
@@ -52,12 +60,12 @@ class MODDPGState(NamedTuple):
     w: jax.Array  # (4,) this episode's preference
 
 
-def td_target(cfg: AgentConfig, q_next, reward, done):
-    """The vector target ``r + gamma (1 - done) Q'(s', pi'(s', w), w)``, rows of 4."""
+def td_target(cfg: MODDPGSettings, q_next, reward, done):
+    """The vector target ``r + gamma (1 - done) Q'(s', pi'(s', w), w)``, rows of N_OBJECTIVES."""
     return reward + cfg.gamma * (1.0 - done)[..., None] * q_next
 
 
-def make(cfg: AgentConfig) -> Agent:
+def make(cfg: MODDPGSettings) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
@@ -101,3 +109,7 @@ def make(cfg: AgentConfig) -> Agent:
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
     )
+
+
+ALGORITHM = Algorithm("mo-ddpg", make, MODDPGSettings, extends="ddpg", multi_objective=True,
+                      summary="DDPG conditioned on the preference (vector reward)")

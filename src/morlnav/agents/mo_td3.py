@@ -1,6 +1,6 @@
 """MO-TD3: one preference-conditioned TD3 for every trade-off of the four objectives.
 
-- actor ``pi(s, w) -> a`` and twin critics ``Q_k(s, a, w)`` in R^4 (goal, safety, speed,
+- actor ``pi(s, w) -> a`` and twin critics ``Q_k(s, a, w)`` in R^N_OBJECTIVES (goal, safety, speed,
   smoothness): the TD3 networks with the preference ``w`` appended to the state input;
 - ``w`` is drawn per episode from the whole simplex (Dirichlet(1)) and steers exploration;
 - each sampled transition is relabelled with ``relabel_weights`` fresh preferences (the
@@ -16,6 +16,7 @@ so that ``w`` keeps its raw-unit meaning when components are scaled for learning
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -25,7 +26,8 @@ import optax
 from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
-    AgentConfig,
+    Algorithm,
+    MultiObjectiveSettings,
     actor_optimiser,
     optimiser,
     regression_loss,
@@ -41,11 +43,16 @@ from morlnav.agents.networks import (
     with_weights,
 )
 from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
-from morlnav.agents.td3 import actor_due, delayed_actor_step, smoothed_target_action
+from morlnav.agents.td3 import TD3Settings, actor_due, delayed_actor_step, smoothed_target_action
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
 IN_DIM = OBS_SIZE + N_OBJECTIVES
+
+
+@dataclasses.dataclass(frozen=True)
+class MOTD3Settings(TD3Settings, MultiObjectiveSettings):
+    """MO-TD3's settings: TD3's and the multi-objective ones."""
 
 
 class MOTD3State(NamedTuple):
@@ -66,15 +73,15 @@ def pessimistic_twin(w, q1, q2, component_scale):
     return jnp.where(first[..., None], q1, q2)
 
 
-def td_target(cfg: AgentConfig, w, q1_next, q2_next, reward, done):
-    """``r + gamma (1 - done) Q_k'(s', a', w)``, ``k`` the pessimistic twin by ``w . Q``; ``r`` (.., 4)."""
+def td_target(cfg: MOTD3Settings, w, q1_next, q2_next, reward, done):
+    """``r + gamma (1 - done) Q_k'(s', a', w)``, ``k`` the pessimistic twin by ``w . Q``; ``r`` (.., N_OBJECTIVES)."""
     return reward + cfg.gamma * (1.0 - done)[..., None] * pessimistic_twin(w, q1_next, q2_next, cfg.component_scale)
 
 
-def make(cfg: AgentConfig) -> Agent:
+def make(cfg: MOTD3Settings) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
-    k_rel = cfg.relabel_weights
+    n_relabel = cfg.relabel_weights
 
     def init(key):
         k_a, k_c1, k_c2, k_w = jax.random.split(key, 4)
@@ -104,7 +111,7 @@ def make(cfg: AgentConfig) -> Agent:
 
     def update(state, batch, key):
         k_w, k_noise = jax.random.split(key)
-        batch, w = relabel(k_w, batch, k_rel)
+        batch, w = relabel(k_w, batch, n_relabel)
         c_loss, grads = jax.value_and_grad(critic_loss_fn)(state.critics, state, batch, w, k_noise)
         changes, critic_opt = tx.update(grads, state.critic_opt, state.critics)
         state = state._replace(critics=optax.apply_updates(state.critics, changes), critic_opt=critic_opt,
@@ -119,3 +126,7 @@ def make(cfg: AgentConfig) -> Agent:
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
     )
+
+
+ALGORITHM = Algorithm("mo-td3", make, MOTD3Settings, extends="td3", multi_objective=True,
+                      summary="TD3 conditioned on the preference (vector reward)")

@@ -1,8 +1,9 @@
-"""Preference weights over the four objectives (goal, safety, speed, smoothness).
+"""Preference weights over the objectives (:data:`morlnav.sim.rewards.OBJECTIVES`: goal,
+safety, speed, smoothness).
 
-A preference ``w`` lives on the simplex: four weights ``>= 0`` that sum to 1. The scalar
-utility of a vector return ``R`` (raw SPEC units) is ``w . R``; ``w = (1/4, 1/4, 1/4, 1/4)``
-ranks policies exactly as the scalar reward does (SPEC §3).
+A preference ``w`` lives on the simplex: one weight ``>= 0`` per objective, summing to 1.
+The scalar utility of a vector return ``R`` (raw reward units) is ``w . R``; equal weights
+(``1/4`` each) rank policies exactly as the scalar reward does (its plain sum, docs/WORLD.md).
 
 Learners may scale each component for learning (``agent.component_scale``); their
 critics then estimate scaled returns ``c * R``, and every scalarisation inside a learner
@@ -19,11 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from morlnav.sim.rewards import COMPONENT_NAMES
+from morlnav.sim.rewards import N_OBJECTIVES, OBJECTIVES
 
-N_OBJECTIVES = len(COMPONENT_NAMES)
-
-# Named preferences (the comparison table of SPEC §6 uses the first three).
+# Named preferences, in the order of OBJECTIVES (``compare`` uses the first three).
 NAMED_PREFERENCES = {
     "balanced": (0.25, 0.25, 0.25, 0.25),
     "safety": (0.1, 0.7, 0.1, 0.1),
@@ -64,29 +63,32 @@ def weight_grid(partitions: int) -> np.ndarray:
 
 def safety_sweep(points: int) -> np.ndarray:
     """``points`` preferences with the safety weight from 0 to 1, equally spaced, and the
-    other three weights sharing the rest equally: ``(points, 4)``."""
+    other objectives' weights sharing the rest equally: ``(points, N_OBJECTIVES)``."""
     if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
         raise PreferenceError(f"the safety sweep needs an integer number of points >= 2; got {points!r}")
     s = np.linspace(0.0, 1.0, int(points))
-    rest = (1.0 - s) / 3.0
-    return np.stack([rest, s, rest, rest], axis=1).astype(np.float32)
+    rest = (1.0 - s) / (N_OBJECTIVES - 1)
+    safety = OBJECTIVES.index("safety")
+    return np.stack([s if i == safety else rest for i in range(N_OBJECTIVES)], axis=1).astype(np.float32)
 
 
 def check_weights(values, what: str = "weights") -> np.ndarray:
-    """``values`` as a preference on the simplex: four finite numbers ``>= 0``, not all
+    """``values`` as a preference on the simplex: one finite number ``>= 0`` per objective, not all
     zero; weights that do not sum to 1 are divided by their sum (normalised)."""
     try:
         w = np.asarray(values, np.float64)
     except (TypeError, ValueError) as exc:
-        raise PreferenceError(f"{what} must be {N_OBJECTIVES} numbers ({', '.join(COMPONENT_NAMES)}); "
+        raise PreferenceError(f"{what} must be {N_OBJECTIVES} numbers ({', '.join(OBJECTIVES)}); "
                               f"got {values!r}") from exc
     if w.ndim != 1 or w.shape[0] != N_OBJECTIVES:
         raise PreferenceError(f"{what} must be {N_OBJECTIVES} numbers, one per objective "
-                              f"({', '.join(COMPONENT_NAMES)}); got {w.size}: {values!r}")
+                              f"({', '.join(OBJECTIVES)}); got {w.size}: {values!r}")
     if not np.all(np.isfinite(w)):
         raise PreferenceError(f"{what} must be finite numbers (no NaN or inf); got {values!r}")
     if np.any(w < 0):
         raise PreferenceError(f"{what} must be >= 0; got {values!r}")
+    if not np.isfinite(w.sum()):
+        raise PreferenceError(f"{what} are too large to normalise (their sum overflows); got {values!r}")
     if not w.sum() > 0:
         raise PreferenceError(f"{what} must not all be zero (they are normalised to sum to 1); got {values!r}")
     return (w / w.sum()).astype(np.float32)
@@ -113,7 +115,7 @@ def parse_weights(text: str) -> np.ndarray:
         values = [float(p) for p in parts]
     except ValueError:
         raise PreferenceError(
-            f"--weights must be {N_OBJECTIVES} comma-separated numbers ({', '.join(COMPONENT_NAMES)}), "
+            f"--weights must be {N_OBJECTIVES} comma-separated numbers ({', '.join(OBJECTIVES)}), "
             f"e.g. 0.1,0.6,0.2,0.1, or a name ({', '.join(NAMED_PREFERENCES)}); got {text!r}") from None
     return check_weights(values, "--weights")
 

@@ -1,6 +1,6 @@
 """A replay buffer held as device arrays: a ring of fixed capacity, pure functions.
 
-Rewards are stored as the 4-vector (goal, safety, speed, smoothness) so that single- and
+Rewards are stored as the vector of the objectives (goal, safety, speed, smoothness) so that single- and
 multi-objective learners share one buffer; a single-objective learner sums it (the sum is
 the scalar reward). ``done`` is the bootstrapping mask: 1 for a terminal transition.
 """
@@ -12,13 +12,13 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-REWARD_DIM = 4
+from morlnav.sim.rewards import N_OBJECTIVES
 
 
 class Replay(NamedTuple):
     obs: jax.Array  # (C, obs_dim)
     action: jax.Array  # (C, act_dim); DQN stores the action index as a float
-    reward: jax.Array  # (C, 4) reward components, raw units
+    reward: jax.Array  # (C, N_OBJECTIVES) reward components, raw units
     next_obs: jax.Array  # (C, obs_dim)
     done: jax.Array  # (C,) float 0/1
     pos: jax.Array  # () int32, next slot to write
@@ -35,7 +35,7 @@ class Batch(NamedTuple):
 
 def init(capacity: int, obs_dim: int, act_dim: int) -> Replay:
     z = jnp.zeros
-    return Replay(z((capacity, obs_dim)), z((capacity, act_dim)), z((capacity, REWARD_DIM)),
+    return Replay(z((capacity, obs_dim)), z((capacity, act_dim)), z((capacity, N_OBJECTIVES)),
                   z((capacity, obs_dim)), z((capacity,)), jnp.int32(0), jnp.int32(0))
 
 

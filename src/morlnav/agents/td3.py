@@ -1,11 +1,13 @@
 """TD3: DDPG with twin critics, target-policy smoothing and a delayed actor.
 
-Reference settings (SPEC §4): the DDPG networks, two critics, target noise N(0, 0.2)
-clipped to +-0.5, the actor and the targets updated every 2nd critic update.
+The reference code's settings (the ``reference`` preset): the DDPG networks, two critics,
+target noise N(0, 0.2) clipped to +-0.5, the actor and the targets updated every 2nd
+critic update.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -15,17 +17,28 @@ import optax
 from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
-    AgentConfig,
+    Algorithm,
     actor_optimiser,
     optimiser,
     regression_loss,
     scalar_rewards,
     uniform_continuous,
 )
+from morlnav.agents.ddpg import DDPGSettings
 from morlnav.agents.networks import actor_apply, critic_apply, critic_init, mlp_init, soft_update
+from morlnav.settings import setting
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class TD3Settings(DDPGSettings):
+    """TD3's settings: DDPG's and these."""
+
+    target_noise: float = setting(0.2, ge=0.0)  # target-policy smoothing: N(0, target_noise) ...
+    target_noise_clip: float = setting(0.5, ge=0.0)  # ... clipped to +-target_noise_clip
+    policy_delay: int = setting(2, ge=1)  # critic updates per actor (and target) update
 
 
 class TD3State(NamedTuple):
@@ -39,23 +52,23 @@ class TD3State(NamedTuple):
     updates: jax.Array  # () int32, critic updates taken
 
 
-def smoothed_target_action(cfg: AgentConfig, target_action, key):
+def smoothed_target_action(cfg: TD3Settings, target_action, key):
     """Target-policy smoothing: ``clip(mu'(s') + clip(N(0, s), -c, c), -1, 1)``."""
     eps = cfg.target_noise * jax.random.normal(key, target_action.shape)
     return jnp.clip(target_action + jnp.clip(eps, -cfg.target_noise_clip, cfg.target_noise_clip), -1.0, 1.0)
 
 
-def td_target(cfg: AgentConfig, q1_next, q2_next, reward, done):
+def td_target(cfg: TD3Settings, q1_next, q2_next, reward, done):
     """Clipped double Q: ``r + gamma (1 - done) min(Q1'(s', a'), Q2'(s', a'))``."""
     return reward + cfg.gamma * (1.0 - done) * jnp.minimum(q1_next, q2_next)
 
 
-def actor_due(cfg: AgentConfig, updates):
+def actor_due(cfg: TD3Settings, updates):
     """Whether the critic update numbered ``updates`` (1-based) also updates the actor."""
     return updates % cfg.policy_delay == 0
 
 
-def delayed_actor_step(cfg: AgentConfig, tx_actor, state, loss_fn, *loss_args):
+def delayed_actor_step(cfg: TD3Settings, tx_actor, state, loss_fn, *loss_args):
     """TD3's delayed step: the actor minimises ``loss_fn(actor, critic_1, *loss_args)``,
     then the actor and both critics' targets move by Polyak averaging. ``state`` has the
     fields ``actor, actor_opt, actor_target, critics, critics_target``."""
@@ -70,7 +83,7 @@ def delayed_actor_step(cfg: AgentConfig, tx_actor, state, loss_fn, *loss_args):
     return state, a_loss
 
 
-def make(cfg: AgentConfig) -> Agent:
+def make(cfg: TD3Settings) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
@@ -113,3 +126,6 @@ def make(cfg: AgentConfig) -> Agent:
         random_action=uniform_continuous, episode_start=noise.restart,
         update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
     )
+
+
+ALGORITHM = Algorithm("td3", make, TD3Settings, summary="twin critics, smoothed targets, delayed actor (scalar reward)")

@@ -3,12 +3,22 @@
 Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eval``,
 ``compare`` and ``pareto`` (multi-objective against single-objective agents), ``plot``,
 ``render`` (record episodes of a scripted policy to a GIF or MP4) and ``stages``
-(list the shipped stages and draw each one). Bad input ends with exit code 2 and one line
-``error: ...`` on stderr; nothing already written is lost.
+(list the shipped stages and draw each one).
+
+Every command checks its whole request before it writes, deletes or starts anything
+expensive. Every expected failure (bad input, a stage or checkpoint that cannot be read,
+a file in the way, no permission, not enough memory) ends in one place
+(:class:`ErrorHandlingGroup`): one line ``error: ...`` on stderr and exit code 2, nothing
+already written lost; ``morlnav --debug ...`` (or ``MORLNAV_DEBUG=1``) shows the traceback.
+Notes on what was recovered or fell back are one line ``warning: ...`` each.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -17,31 +27,117 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
+from typer.core import TyperGroup
+
+USAGE_ERROR = 2
+
+
+def _one_line(message) -> str:
+    return " ".join(str(message).split())
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f": {exc.filename}" if exc.filename else ""
+        return f"{exc.strerror}{where}"
+    return _one_line(exc) or type(exc).__name__
+
+
+def _expected(exc: BaseException) -> bool:
+    """The failures a user can meet and fix: answered with one line, not a traceback."""
+    from morlnav.runs import CheckpointError
+
+    if isinstance(exc, (ValueError, OSError, MemoryError, CheckpointError)):
+        return True
+    return "RESOURCE_EXHAUSTED" in str(exc)  # XLA out of memory
+
+
+@contextlib.contextmanager
+def _warnings_as_lines():
+    """morlnav's warnings as one ``warning: ...`` line each on stderr."""
+    from morlnav.runs import RunWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", RunWarning)
+        show = warnings.showwarning
+
+        def one_line(message, category, *args, **kwargs):
+            if issubclass(category, RunWarning):
+                typer.echo(f"warning: {_one_line(message)}", err=True)
+            else:
+                show(message, category, *args, **kwargs)
+
+        warnings.showwarning = one_line
+        yield
+
+
+class ErrorHandlingGroup(TyperGroup):
+    """The one error path of the command line (see the module docstring)."""
+
+    def invoke(self, ctx):
+        debug = bool(ctx.params.get("debug")) or os.environ.get("MORLNAV_DEBUG", "0") == "1"
+        try:
+            with _warnings_as_lines():
+                return super().invoke(ctx)
+        except (typer.Exit, typer.Abort, KeyboardInterrupt):
+            raise
+        except Exception as exc:
+            from typer import _click
+
+            if debug or isinstance(exc, _click.ClickException) or not _expected(exc):
+                raise
+            typer.echo(f"error: {_message(exc)}", err=True)
+            raise typer.Exit(USAGE_ERROR) from None
+
 
 app = typer.Typer(
+    cls=ErrorHandlingGroup,
     no_args_is_help=True,
     add_completion=False,
     help="Single- and multi-objective RL navigation on a JAX TurtleBot3 simulator.",
 )
 
-USAGE_ERROR = 2
+
+@app.callback()
+def _main(debug: Annotated[bool, typer.Option("--debug", help="Show the traceback of an error.")] = False) -> None:
+    """Single- and multi-objective RL navigation on a JAX TurtleBot3 simulator."""
 
 
 def _fail(message: str) -> None:
-    """Print one ``error: ...`` line to stderr and exit with code 2."""
-    line = " ".join(str(message).split())  # one line, whatever the message holds
-    typer.echo(f"error: {line}", err=True)
+    """Stop with one ``error: ...`` line on stderr and exit code 2."""
+    typer.echo(f"error: {_one_line(message)}", err=True)
     raise typer.Exit(USAGE_ERROR)
 
 
 def _console() -> Console:
     # Wide tables (compare, the front) are cut at 80 columns when output is not a terminal
     # (a pipe, a log file); there, lay them out 200 wide instead (COLUMNS still wins).
-    import os
-    import sys
-
     wide = None if sys.stdout.isatty() or "COLUMNS" in os.environ else 200
     return Console(soft_wrap=True, highlight=False, width=wide)
+
+
+def _check_output(path: Path | None, option: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse an output file with the wrong suffix, or one that is a folder."""
+    if path is None:
+        return
+    if path.is_dir():
+        _fail(f"{option} {path} is a folder; give a file name")
+    if path.suffix.lower() not in suffixes:
+        _fail(f"{option} {path}: the file must end in {' or '.join(suffixes)}")
+
+
+def _check_folder(path: Path, option: str) -> None:
+    if path.exists() and not path.is_dir():
+        _fail(f"{option} {path} is a file, not a folder")
+
+
+def _algorithm_help() -> str:
+    from morlnav.agents import ALGORITHMS
+
+    single = [n for n, a in ALGORITHMS.items() if not a.multi_objective]
+    multi = [n for n, a in ALGORITHMS.items() if a.multi_objective]
+    return (f"Algorithm: {', '.join(single)} (scalar reward) or {', '.join(multi)} "
+            "(vector reward, one model for every preference).")
 
 
 @app.command()
@@ -57,38 +153,32 @@ def render(
     size: Annotated[int, typer.Option(help="Frame size in pixels (square).")] = 480,
 ) -> None:
     """Record episodes of a policy on a stage and write them as a GIF or MP4."""
-    from morlnav.render.video import POLICIES, check_video_suffix, make_policy, record_episodes
+    from morlnav.envs.nav_env import NavEnv
+    from morlnav.render.video import POLICIES, check_video_suffix, make_policy, record_episodes, write_video
+    from morlnav.runs.config import MAX_SEED
 
     if policy not in POLICIES:
         _fail(f"unknown policy {policy!r}; known policies: {', '.join(POLICIES)}")
-    if episodes < 1:
-        _fail(f"--episodes must be >= 1, got {episodes}")
-    if not fps > 0:
-        _fail(f"--fps must be > 0, got {fps}")
-    if size < 16:
-        _fail(f"--size must be >= 16 pixels, got {size}")
-    try:
-        check_video_suffix(out)
-        from morlnav.envs.nav_env import NavEnv
-
-        env = NavEnv(stage, discrete=discrete, lidar_noise=noise, render_mode="rgb_array")
-    except ValueError as exc:  # StageError is a ValueError
-        _fail(str(exc))
+    if not 1 <= episodes <= 1000:
+        _fail(f"--episodes must be in [1, 1000] (every frame is kept in memory), got {episodes}")
+    if not 0 < fps <= 1000:
+        _fail(f"--fps must be in (0, 1000], got {fps}")
+    if not 16 <= size <= 4096:
+        _fail(f"--size must be in [16, 4096] pixels, got {size}")
+    if not 0 <= seed <= MAX_SEED:
+        _fail(f"--seed must be in [0, {MAX_SEED}], got {seed}")
+    check_video_suffix(out)
+    _check_output(out, "--out", (".gif", ".mp4"))
+    env = NavEnv(stage, discrete=discrete, lidar_noise=noise, render_mode="rgb_array")
 
     console = _console()
-    pol = make_policy(policy, env, seed)
-    frames, summaries = record_episodes(env, pol, episodes, seed, size=size)
+    frames, summaries = record_episodes(env, make_policy(policy, env, seed), episodes, seed, size=size)
     env.close()
     for s in summaries:
         colour = "green" if s["outcome"] == "SUCCESS" else "red"
         console.print(f"episode {s['episode'] + 1}: [{colour}]{s['outcome']}[/{colour}] "
                       f"steps={s['steps']} return={s['return']:.2f}")
-    try:
-        from morlnav.render.video import write_video
-
-        path = write_video(frames, out, fps)
-    except (ValueError, OSError) as exc:
-        _fail(f"cannot write {out}: {exc}")
+    path = write_video(frames, out, fps)
     console.print(f"wrote {escape(str(path))} ({len(frames)} frames)")
 
 
@@ -99,34 +189,27 @@ def stages(
 ) -> None:
     """List the shipped stages and draw each one (walls, boxes, movers at t = 0) to a PNG."""
     from morlnav.render.frame import draw_world
-    from morlnav.sim.stage import StageError, available_stages, load_stage
+    from morlnav.sim.stage import available_stages, load_stage
 
+    if not 16 <= size <= 4096:
+        _fail(f"--size must be in [16, 4096] pixels, got {size}")
+    _check_folder(out, "--out")
     console = _console()
     table = Table(title="shipped stages")
     table.add_column("name", style="bold")
     table.add_column("static boxes", justify="right")
     table.add_column("movers", justify="right")
     table.add_column("description")
-    loaded = []
-    for name in available_stages():
-        try:
-            st = load_stage(name)
-        except StageError as exc:
-            _fail(str(exc))
-        loaded.append(st)
-        table.add_row(escape(name), str(len(st.static_boxes)), str(len(st.movers)),
-                      escape(st.description))
+    loaded = [load_stage(name) for name in available_stages()]
+    for name, st in zip(available_stages(), loaded, strict=True):
+        table.add_row(escape(name), str(len(st.static_boxes)), str(len(st.movers)), escape(st.description))
     console.print(table)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        _fail(f"cannot create {out}: {exc}")
+    out.mkdir(parents=True, exist_ok=True)
     for name, st in zip(available_stages(), loaded, strict=True):
         boxes = np.array([[*b.center, *b.half_size] for b in st.static_boxes], np.float32)
         movers = np.array([m.position(0.0) for m in st.movers], np.float32)
         radius = np.array([m.radius for m in st.movers], np.float32)
-        canvas = draw_world(st.arena_half_width, boxes.reshape(-1, 4), movers.reshape(-1, 2),
-                            radius, size=size)
+        canvas = draw_world(st.arena_half_width, boxes.reshape(-1, 4), movers.reshape(-1, 2), radius, size=size)
         path = out / f"{name}.png"
         canvas.image.save(path)
         console.print(f"wrote {escape(str(path))}")
@@ -149,14 +232,14 @@ def _parse_seeds(seed: int, seeds: str | None) -> list[int]:
 
 @app.command()
 def train(
-    algo: Annotated[str, typer.Option(help="Algorithm: dqn, ddpg, td3 (scalar reward) or mo-td3, mo-ddpg, "
-                                           "envelope-dqn (vector reward, one model for every preference).")],
+    algo: Annotated[str, typer.Option(help=_algorithm_help())],
     out: Annotated[Path, typer.Option(help="Run directory (config.yaml, episodes.csv, tb/, checkpoints/).")],
     stage: Annotated[str, typer.Option(help="Shipped stage name or path to a stage YAML.")] = "B",
     episodes: Annotated[int, typer.Option(help="Episodes to train (per seed).")] = 4000,
     seed: Annotated[int, typer.Option(help="Seed (ignored when --seeds is given).")] = 0,
     seeds: Annotated[str | None, typer.Option(help="Several seeds trained at once with vmap, e.g. 0,1,2.")] = None,
-    preset: Annotated[str, typer.Option(help="Settings: reference (SPEC §4) or tuned.")] = "tuned",
+    preset: Annotated[str, typer.Option(help="Settings: reference (the reference code's) or tuned (ours; "
+                                             "docs/TUNING.md).")] = "tuned",
     set_: Annotated[list[str] | None,
                     typer.Option("--set", help="Override a setting: key=value, e.g. agent.lr=1e-3.")] = None,
     resume: Annotated[bool, typer.Option(help="Continue the run in --out from its newest checkpoint.")] = False,
@@ -164,16 +247,11 @@ def train(
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
 ) -> None:
     """Train an agent, episode by episode, as in the paper."""
-    from morlnav.train.checkpoint import CheckpointError
-    from morlnav.train.config import ConfigError, build_config, parse_set
-    from morlnav.train.runner import train as run_training
+    from morlnav import api
 
-    try:
-        cfg = build_config(algo, stage, preset=preset, episodes=episodes, seeds=_parse_seeds(seed, seeds),
-                           settings=parse_set(set_ or []))
-        run_training(cfg, out, resume=resume, force=force, progress=progress)
-    except (ConfigError, CheckpointError) as exc:
-        _fail(str(exc))
+    cfg = api.build_config(algo, stage, preset=preset, episodes=episodes, seeds=_parse_seeds(seed, seeds),
+                           settings=api.parse_set(set_ or []))
+    api.train(cfg, out, resume=resume, force=force, progress=progress)
     _console().print(f"trained {cfg.algo} on {cfg.env.stage}: {escape(str(out / 'episodes.csv'))}")
 
 
@@ -193,36 +271,43 @@ def eval_(
              "(2: 10 preferences, 3: 20, 4: 35); hypervolume, expected utility, cardinality.")] = None,
 ) -> None:
     """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise)."""
-    from morlnav.agents.preferences import parse_weights
+    from morlnav import api
+    from morlnav.agents.preferences import parse_weights, weight_grid
     from morlnav.evaluate.pareto import format_front_table
-    from morlnav.evaluate.run import evaluate_front_run, evaluate_run, render_run
-    from morlnav.evaluate.suite import format_table
-    from morlnav.sim.stage import StageError
-    from morlnav.train.checkpoint import CheckpointError
-    from morlnav.train.config import ConfigError
+    from morlnav.evaluate.run import check_stage
+    from morlnav.evaluate.suite import check_episodes, format_table
+    from morlnav.runs.config import check_suite_size
+
+    # The whole request first: nothing is evaluated or written before it is all valid.
+    if weights is not None and weights_grid is not None:
+        _fail("--weights and --weights-grid exclude each other: one preference, or a grid of them")
+    w = parse_weights(weights) if weights is not None else None
+    check_episodes(episodes)
+    cfg = api.read_config(run_dir)
+    check_suite_size(len(weight_grid(weights_grid)) if weights_grid is not None else 1, len(cfg.seeds), episodes,
+                     "--weights-grid and --episodes")
+    check_stage(stage)
+    _check_output(json_out, "--json", (".json",))
+    if render_out is not None:
+        _check_output(render_out, "--render", (".gif", ".mp4"))
+        if not 1 <= render_episodes <= 1000:
+            _fail(f"--render-episodes must be in [1, 1000], got {render_episodes}")
 
     console = _console()
-    try:
-        if weights is not None and weights_grid is not None:
-            raise ValueError("--weights and --weights-grid exclude each other: one preference, or a grid of them")
-        w = parse_weights(weights) if weights is not None else None
-        if weights_grid is not None:
-            summary = evaluate_front_run(run_dir, grid=weights_grid, episodes=episodes, stage=stage,
-                                         json_out=json_out)
-            console.print(format_front_table(summary))
-        else:
-            summary = evaluate_run(run_dir, episodes, stage=stage, json_out=json_out, weights=w)
-            if "preference" in summary:
-                console.print("preference (goal, safety, speed, smoothness): "
-                              + ", ".join(f"{x:.3f}" for x in summary["preference"]))
-            console.print(format_table(summary))
-        if json_out is not None:
-            console.print(f"wrote {escape(str(json_out))}")
-        if render_out is not None:
-            path, _ = render_run(run_dir, render_out, render_episodes, stage=stage, weights=w)
-            console.print(f"wrote {escape(str(path))}")
-    except (ConfigError, CheckpointError, StageError, ValueError, OSError) as exc:
-        _fail(str(exc))
+    if weights_grid is not None:
+        summary = api.evaluate_front_run(run_dir, grid=weights_grid, episodes=episodes, stage=stage, json_out=json_out)
+        console.print(format_front_table(summary))
+    else:
+        summary = api.evaluate_run(run_dir, episodes, stage=stage, json_out=json_out, weights=w)
+        if "preference" in summary:
+            console.print("preference (goal, safety, speed, smoothness): "
+                          + ", ".join(f"{x:.3f}" for x in summary["preference"]))
+        console.print(format_table(summary))
+    if json_out is not None:
+        console.print(f"wrote {escape(str(json_out))}")
+    if render_out is not None:
+        path, _ = api.render_run(run_dir, render_out, render_episodes, stage=stage, weights=w)
+        console.print(f"wrote {escape(str(path))}")
 
 
 @app.command()
@@ -236,23 +321,22 @@ def compare(
     csv_out: Annotated[Path | None, typer.Option("--csv", help="Write the table as CSV here.")] = None,
 ) -> None:
     """Single-objective agents against multi-objective ones at balanced, safety- and speed-heavy preferences."""
-    from morlnav.evaluate.compare import compare_runs, format_compare_table, write_compare_csv
+    from morlnav import api
+    from morlnav.evaluate.compare import format_compare_table, write_compare_csv
     from morlnav.evaluate.suite import write_json
-    from morlnav.sim.stage import StageError
-    from morlnav.train.checkpoint import CheckpointError
-    from morlnav.train.config import ConfigError
 
+    for d in run_dirs:
+        api.read_config(d)  # every run readable before anything is evaluated
+    _check_output(json_out, "--json", (".json",))
+    _check_output(csv_out, "--csv", (".csv",))
+    names = [p.strip() for p in preferences.split(",") if p.strip()]
+    result = api.compare_runs(run_dirs, episodes, stage=stage, preferences=names)
     console = _console()
-    try:
-        names = [p.strip() for p in preferences.split(",") if p.strip()]
-        result = compare_runs(run_dirs, episodes, stage=stage, preferences=names)
-        console.print(format_compare_table(result))
-        for path, write in ((json_out, write_json), (csv_out, write_compare_csv)):
-            if path is not None:
-                write(result, path)
-                console.print(f"wrote {escape(str(path))}")
-    except (ConfigError, CheckpointError, StageError, ValueError, OSError) as exc:
-        _fail(str(exc))
+    console.print(format_compare_table(result))
+    for path, write in ((json_out, write_json), (csv_out, write_compare_csv)):
+        if path is not None:
+            write(result, path)
+            console.print(f"wrote {escape(str(path))}")
 
 
 @app.command()
@@ -266,14 +350,10 @@ def pareto(
     episodes: Annotated[int, typer.Option(help="Suite episodes per preference and seed.")] = 50,
 ) -> None:
     """The front with single-objective agents on it, the safety sweep, the hypervolume over training."""
-    from morlnav.report.pareto_report import pareto_report
-    from morlnav.train.checkpoint import CheckpointError
+    from morlnav import api
 
-    try:
-        paths = pareto_report(run_dir, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
+    paths = api.pareto_report(run_dir, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
                               console=_console())
-    except (CheckpointError, ValueError, OSError) as exc:
-        _fail(str(exc))
     for p in paths:
         _console().print(f"wrote {escape(str(p))}")
 
@@ -285,22 +365,23 @@ def plot(
     window: Annotated[int, typer.Option(help="Episodes per point (the paper: 100).")] = 100,
 ) -> None:
     """The paper's figures from your runs: reward curves, the 2x2 training panel, the four best episodes."""
-    from morlnav.report.figures import plot_runs
+    from morlnav import api
+    from morlnav.report.figures import load_run
+    from morlnav.report.pareto_figures import hypervolume_figure
 
     if window < 1:
         _fail(f"--window must be >= 1, got {window}")
-    try:
-        from morlnav.report.pareto_figures import hypervolume_figure
-
-        paths = plot_runs(run_dirs, out, window=window) + hypervolume_figure(run_dirs, out)
-    except (ValueError, OSError) as exc:
-        _fail(str(exc))
+    _check_folder(out, "--out")
+    for d in run_dirs:
+        load_run(d)  # every run readable before anything is drawn
+    paths = api.plot_runs(run_dirs, out, window=window) + hypervolume_figure(run_dirs, out)
     console = _console()
     for p in paths:
         console.print(f"wrote {escape(str(p))}")
 
 
 DEMO_EPISODES = 400
+DEMO_MARK = ".morlnav-demo"  # in --out: this folder is demo's, it may replace what is there
 
 
 @app.command()
@@ -311,27 +392,29 @@ def demo(
     force: Annotated[bool, typer.Option(help="Replace an earlier demo in --out.")] = True,
 ) -> None:
     """Train TD3 (tuned) on stage B, evaluate it on the suite, plot, and say where it all is."""
-    from morlnav.evaluate.run import evaluate_run, render_run
-    from morlnav.evaluate.suite import format_table
-    from morlnav.report.figures import plot_runs
-    from morlnav.train.checkpoint import CheckpointError
-    from morlnav.train.config import ConfigError, build_config
-    from morlnav.train.runner import train as run_training
+    from morlnav import api
+    from morlnav.files import write_text
 
+    _check_folder(out, "--out")
+    ours = (out / DEMO_MARK).is_file()
+    if out.is_dir() and any(out.iterdir()) and not ours:
+        _fail(f"--out {out} holds files that demo did not write; choose another --out (a new or empty folder)")
+    if ours and (out / "run").exists() and not force:
+        _fail(f"--out {out} holds an earlier demo; give --force to replace it, or another --out")
+    cfg = api.build_config("td3", "B", preset="tuned", episodes=episodes, seeds=[seed])
     console = _console()
     run_dir, fig_dir = out / "run", out / "figures"
-    try:
-        cfg = build_config("td3", "B", preset="tuned", episodes=episodes, seeds=[seed])
-        console.print(f"training TD3 (tuned) on stage B for {episodes} episodes ...")
-        run_training(cfg, run_dir, force=force)
-        console.print("evaluating on stage B's suite (100 episodes, no exploration noise) ...")
-        summary = evaluate_run(run_dir, 100, json_out=out / "eval.json")
-        console.print(format_table(summary))
-        figures = plot_runs([run_dir], fig_dir, window=50)  # a short run: points every 50 episodes
-        video, _ = render_run(run_dir, out / "episodes.gif", 3)
-    except (ConfigError, CheckpointError, ValueError, OSError) as exc:
-        _fail(str(exc))
-    console.print(f"run:        {escape(str(run_dir))} (config.yaml, episodes.csv, tb/, checkpoints/)")
+    write_text(out / DEMO_MARK, "written by morlnav demo; demo replaces what is in this folder\n")
+    console.print(f"training TD3 (tuned) on stage B for {episodes} episodes ...")
+    api.train(cfg, run_dir, force=True)
+    console.print("evaluating on stage B's suite (100 episodes, no exploration noise) ...")
+    summary = api.evaluate_run(run_dir, 100, json_out=out / "eval.json")
+    from morlnav.evaluate.suite import format_table
+
+    console.print(format_table(summary))
+    figures = api.plot_runs([run_dir], fig_dir, window=50)  # a short run: points every 50 episodes
+    video, _ = api.render_run(run_dir, out / "episodes.gif", 3)
+    console.print(f"run:        {escape(str(run_dir))} (config.yaml, episodes.csv, tb/, checkpoints/, policies/)")
     console.print(f"evaluation: {escape(str(out / 'eval.json'))}")
     console.print(f"figures:    {escape(str(fig_dir))} ({len(figures)} files)")
     console.print(f"video:      {escape(str(video))}")

@@ -7,11 +7,10 @@ leaves costs several times more in dispatch than the simulation itself. The layo
 
 ``output`` of a step: key(K, 16-bit halves as floats) state(S) obs(44) reward terminated truncated
 outcome goal_distance goal_angle initial_goal_distance min_obstacle_dist v omega
-components(4).
+components(N_OBJECTIVES).
 
-Keys use JAX's default ``threefry2x32`` PRNG: it gives the same bits under ``vmap`` as
-without, so sub-env ``i`` of the vector env replays the single env seeded ``s + i``
-(``rbg``/``unsafe_rbg`` dispatched faster but differ under ``vmap``).
+Keys use :data:`morlnav.sim.core.PRNG_IMPL` (threefry2x32): it gives the same bits under
+``vmap`` as without, so sub-env ``i`` of the vector env replays the single env seeded ``s + i``.
 """
 
 from __future__ import annotations
@@ -23,9 +22,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from morlnav.sim import core
+from morlnav.sim.core import PRNG_IMPL
 from morlnav.sim.params import EnvParams
+from morlnav.sim.rewards import N_OBJECTIVES
 
-PRNG_IMPL = "threefry2x32"
 INFO_FIELDS = ("outcome", "goal_distance", "goal_angle", "initial_goal_distance",
                "min_obstacle_dist", "linear_velocity", "angular_velocity")
 
@@ -77,8 +77,14 @@ def _unkey(key_bits):
     return jax.random.wrap_key_data(words[:n] | (words[n:] << 16), impl=PRNG_IMPL)
 
 
+MAX_ENV_SEED = 2**63 - 1  # what JAX's key from an integer seed takes
+
+
 def key_bits_from_seed(seed: int) -> np.ndarray:
-    """The float32 key encoding used by the flat calls, for an integer seed."""
+    """The float32 key encoding used by the flat calls, for an integer seed in
+    ``[0, 2**63)`` (``ValueError`` naming the range otherwise)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= MAX_ENV_SEED:
+        raise ValueError(f"seed must be an integer in [0, 2**63 - 1]; got {seed!r}")
     data = np.asarray(jax.random.key_data(jax.random.key(int(seed), impl=PRNG_IMPL)))
     return np.concatenate([data & 0xFFFF, data >> 16]).astype(np.float32)
 
@@ -147,5 +153,5 @@ class Layout:
         self.reward, self.terminated, self.truncated = o, o + 1, o + 2
         self.info = {name: o + 3 + i for i, name in enumerate(INFO_FIELDS)}
         o += 3 + len(INFO_FIELDS)
-        self.components = slice(o, o + 4)
-        self.size = o + 4
+        self.components = slice(o, o + N_OBJECTIVES)
+        self.size = o + N_OBJECTIVES

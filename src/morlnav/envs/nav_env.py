@@ -24,15 +24,16 @@ import gymnasium as gym
 import numpy as np
 
 from morlnav.envs import jitted
+from morlnav.envs.dispatch import prefer_synchronous_dispatch
 from morlnav.render.frame import draw_frame
 from morlnav.sim import core
 from morlnav.sim.outcomes import OUTCOME_NAMES
 from morlnav.sim.params import make_params
-from morlnav.sim.rewards import COMPONENT_NAMES, reward_bounds
+from morlnav.sim.rewards import OBJECTIVES, reward_bounds
 from morlnav.sim.stage import Stage
 
-N_DISCRETE = int(core.DISCRETE_ACTIONS.shape[0])
-DISCRETE_ACTIONS = np.asarray(core.DISCRETE_ACTIONS)
+N_DISCRETE = core.N_DISCRETE
+DISCRETE_ACTIONS = core.DISCRETE_ACTIONS
 
 
 def observation_space() -> gym.spaces.Box:
@@ -84,6 +85,21 @@ def state_frame(params, flat_state, obs=None, size: int = 480, trail=None) -> np
                       size=size, trail=trail)
 
 
+def _finite_option(options: dict, name: str, default, shape: tuple, what: str = "a number") -> np.ndarray:
+    """A reset option as a float array of ``shape``; ``ValueError`` naming it if it is not
+    finite numbers of that shape (float32: values beyond ~3.4e38 overflow)."""
+    value = options.get(name, default)
+    try:
+        arr = np.asarray(value, np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option {name!r} must be {what}; got {value!r}") from None
+    if arr.shape != shape:
+        raise ValueError(f"reset option {name!r} must be {what}; got shape {arr.shape}: {value!r}")
+    if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 1e30):
+        raise ValueError(f"reset option {name!r} must be finite numbers; got {value!r}")
+    return arr
+
+
 class NavEnv(gym.Env):
     """TurtleBot3 navigation with a 40-beam LiDAR, as a Gymnasium environment.
 
@@ -107,6 +123,7 @@ class NavEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; "
                              f"got {render_mode!r}")
+        prefer_synchronous_dispatch()  # before JAX starts, if it has not (morlnav.envs.dispatch)
         self._kwargs = dict(stage=stage, discrete=discrete, reward=reward, lidar_noise=lidar_noise,
                             dt=dt, timeout=timeout, random_mover_phase=random_mover_phase,
                             render_mode=render_mode)
@@ -130,9 +147,11 @@ class NavEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. ``options`` may fix ``start`` (x, y), ``goal`` (x, y),
         ``heading`` (rad) and ``mover_phase`` (seconds, one per mover)."""
+        if seed is not None:
+            key_bits = jitted.key_bits_from_seed(seed)  # checks the seed first
         super().reset(seed=seed)
         if seed is not None:
-            self._key_bits = jitted.key_bits_from_seed(seed)
+            self._key_bits = key_bits
         elif self._key_bits is None:
             self._key_bits = jitted.key_bits_from_seed(int(self.np_random.integers(2**31 - 1)))
         out = np.asarray(jitted.reset_flat(self.params, self._key_bits))
@@ -201,15 +220,28 @@ class NavEnv(gym.Env):
         if unknown:
             raise ValueError(f"unknown reset option {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
         s = jitted.unflatten_state(out[self._layout.state], self.params.n_movers)
-        pos = options.get("start", s.pos)
-        goal = options.get("goal", s.goal)
-        heading = options.get("heading", s.heading)
-        phase = options.get("mover_phase", s.mover_phase)
-        if np.shape(phase) != (self.params.n_movers,):
-            raise ValueError(f"mover_phase must have one value per mover ({self.params.n_movers})")
+        pos = self._place_option(options, "start", s.pos)
+        goal = self._place_option(options, "goal", s.goal)
+        heading = _finite_option(options, "heading", s.heading, ())
+        phase = _finite_option(options, "mover_phase", s.mover_phase, (self.params.n_movers,),
+                               f"one value per mover ({self.params.n_movers})")
         state = core.state_at(self.params, pos, float(heading), goal, mover_phase=phase)
         flat = np.asarray(jitted.flatten_state(state))
         return np.asarray(jitted.observe_flat(self.params, out[self._layout.key], flat))
+
+    def _place_option(self, options, name, default):
+        """A ``start`` or ``goal`` option: two finite numbers inside the arena, not inside a box."""
+        p = _finite_option(options, name, default, (2,), "(x, y) in metres")
+        if name not in options:
+            return p
+        half = self.params.arena_half_width
+        if np.max(np.abs(p)) >= half:
+            raise ValueError(f"reset option {name!r} = {p.tolist()} is outside the arena (|x|, |y| < {half} m)")
+        for cx, cy, hx, hy in np.asarray(self.params.boxes):
+            if abs(p[0] - cx) <= hx and abs(p[1] - cy) <= hy:
+                raise ValueError(f"reset option {name!r} = {p.tolist()} is inside a static box "
+                                 f"(centre ({cx:g}, {cy:g}), half size ({hx:g}, {hy:g}))")
+        return p
 
     def _unpack(self, out: np.ndarray):
         lay = self._layout
@@ -267,8 +299,8 @@ class MONavEnv(NavEnv):
         low, high = reward_bounds(self.params.reward_variant, self.params.v_max, self.params.w_max)
         self.reward_space = gym.spaces.Box(np.array(low, np.float32), np.array(high, np.float32),
                                            dtype=np.float32)
-        self.reward_dim = len(COMPONENT_NAMES)
-        self.reward_names = COMPONENT_NAMES
+        self.reward_dim = len(OBJECTIVES)
+        self.reward_names = OBJECTIVES
 
     def _reward(self, out):
         return out[self._layout.components].copy()

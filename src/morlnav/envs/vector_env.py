@@ -26,7 +26,7 @@ from morlnav.envs.nav_env import (
 )
 from morlnav.sim.outcomes import OUTCOME_NAMES
 from morlnav.sim.params import make_params
-from morlnav.sim.rewards import COMPONENT_NAMES, reward_bounds
+from morlnav.sim.rewards import OBJECTIVES, reward_bounds
 from morlnav.sim.stage import Stage
 
 
@@ -61,6 +61,9 @@ class NavVectorEnv(gym.vector.VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if options:
             raise ValueError("NavVectorEnv.reset takes no options; reset single envs to script episodes")
+        if seed is not None:  # every sub-env's seed checked before anything changes
+            for s in ([seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)):
+                jitted.key_bits_from_seed(s)
         super().reset(seed=seed if isinstance(seed, int) else None)
         if seed is None:
             if self._out is None:
@@ -125,7 +128,7 @@ class MONavVectorEnv(NavVectorEnv):
         low, high = reward_bounds(self.params.reward_variant, self.params.v_max, self.params.w_max)
         self.reward_space = gym.spaces.Box(np.array(low, np.float32), np.array(high, np.float32),
                                            dtype=np.float32)
-        self.reward_dim = len(COMPONENT_NAMES)
+        self.reward_dim = len(OBJECTIVES)
 
     def _reward(self, out):
         return out[:, self._layout.components].copy()

@@ -1,4 +1,4 @@
-"""The comparison of SPEC §6: single-objective agents against multi-objective ones at named
+"""The comparison of single-objective agents against multi-objective ones at named
 preferences, every row on the same suite episodes, mean and 95% CI over seeds.
 
 A single-objective run gives one row (its policy); a multi-objective run one row per
@@ -14,9 +14,10 @@ from rich.table import Table
 
 from morlnav.agents import with_preference
 from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, PreferenceError, check_weights
-from morlnav.evaluate.run import on_stage
-from morlnav.evaluate.suite import evaluate, format_mean_ci
-from morlnav.train.runner import env_params, load_policy
+from morlnav.evaluate.run import check_stage, policy_on_stage
+from morlnav.evaluate.suite import check_episodes, evaluate, format_mean_ci
+from morlnav.files import write_csv
+from morlnav.runs.rundir import run_names
 
 # (metric key, column label, percent?) in table order.
 COLUMNS = (
@@ -47,28 +48,35 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
     """
     if not run_dirs:
         raise ValueError("compare needs at least one run directory")
+    if not preferences:
+        raise PreferenceError(f"compare needs at least one preference; valid: {', '.join(NAMED_PREFERENCES)}")
     for name in preferences:
         if name not in NAMED_PREFERENCES:
             raise PreferenceError(f"unknown preference {name!r}; valid: {', '.join(NAMED_PREFERENCES)}")
+    check_episodes(episodes)
+    check_stage(stage)
+    names = run_names(run_dirs)
     rows, the_stage = [], stage
     for run_dir in run_dirs:
-        cfg, agent, policy = load_policy(run_dir)
+        cfg, agent, policy, params = policy_on_stage(run_dir, the_stage)
         the_stage = the_stage or cfg.env.stage
-        params = env_params(on_stage(cfg, the_stage))
         variants = [(None, None, policy)] if agent.objectives == 1 else [
             (name, NAMED_PREFERENCES[name], with_preference(policy, check_weights(NAMED_PREFERENCES[name])))
             for name in preferences]  # checked as every preference is, so the rows match ``eval --weights``
         for name, w, pp in variants:
             s = evaluate(params, agent.greedy, pp, episodes=episodes, suite_seed=suite_seed)
-            rows.append({"run": str(run_dir), "algo": cfg.algo, "preference": name,
+            rows.append({"run": str(run_dir), "name": names[str(run_dir)], "algo": cfg.algo, "preference": name,
                          "weights": None if w is None else list(w), "seeds": list(cfg.seeds),
                          "episodes_trained": cfg.episodes,
                          "per_seed": s["per_seed"], "across_seeds": s["across_seeds"]})
+    for r in rows:  # two runs of one algorithm are told apart by their directories
+        r["ambiguous"] = len({x["run"] for x in rows if x["algo"] == r["algo"]}) > 1
     return {"stage": the_stage, "episodes": episodes, "rows": rows}
 
 
 def _label(row) -> str:
-    return row["algo"] + (f" @ {row['preference']}" if row["preference"] else "")
+    return row["algo"] + (f" [{row['name']}]" if row.get("ambiguous") else "") + (
+        f" @ {row['preference']}" if row["preference"] else "")
 
 
 def format_compare_table(result: dict) -> Table:
@@ -87,8 +95,6 @@ def format_compare_table(result: dict) -> Table:
 
 def write_compare_csv(result: dict, path: str | Path) -> Path:
     """One row per agent: label, then ``<metric>_mean`` and ``<metric>_ci95`` columns (NaN: undefined)."""
-    from morlnav.report.figures import _write_csv
-
     def num(x):
         return float("nan") if x is None else float(x)
 
@@ -96,4 +102,4 @@ def write_compare_csv(result: dict, path: str | Path) -> Path:
     rows = [[_label(r), r["run"], r["episodes_trained"], len(r["seeds"]),
              *(num(r["across_seeds"][k][s]) for k, _, _ in COLUMNS for s in ("mean", "ci95"))]
             for r in result["rows"]]
-    return _write_csv(Path(path), header, rows)
+    return write_csv(Path(path), header, rows)

@@ -39,27 +39,28 @@ import moocore
 import numpy as np
 from rich.table import Table
 
-from morlnav.agents.preferences import check_weight_set
+from morlnav.agents.preferences import check_weight_set, weight_grid
 from morlnav.evaluate.suite import (
     METRIC_KEYS,
-    _check_episodes,
+    check_episodes,
     format_mean_ci,
     mean_ci95,
     run_suite,
     suite_meta,
     summarize,
 )
+from morlnav.runs.logs import FRONT_COLUMNS
 from morlnav.sim.params import EnvParams
-from morlnav.sim.rewards import COMPONENT_NAMES
+from morlnav.sim.rewards import OBJECTIVES
 
 REFERENCE_POINT = np.array([-250.0, -2500.0, -1500.0, -3000.0])
 IDEAL_POINT = np.array([2750.0, 0.0, 0.0, 0.0])
-FRONT_METRICS = ("hypervolume", "expected_utility", "cardinality")
-RETURN_KEYS = tuple(f"return_{c}" for c in COMPONENT_NAMES)
+FRONT_METRICS = FRONT_COLUMNS  # hypervolume, expected utility, cardinality
+RETURN_KEYS = tuple(f"return_{c}" for c in OBJECTIVES)
 
 
 def normalise(returns) -> np.ndarray:
-    """Raw vector returns ``(..., 4)`` mapped from [reference, ideal] onto [0, 1] and clipped."""
+    """Raw vector returns ``(..., N_OBJECTIVES)`` mapped from [reference, ideal] onto [0, 1] and clipped."""
     r = np.asarray(returns, np.float64)
     return np.clip((r - REFERENCE_POINT) / (IDEAL_POINT - REFERENCE_POINT), 0.0, 1.0)
 
@@ -171,7 +172,7 @@ def pareto_summary(per_episode: dict[str, np.ndarray], weights, meta: dict | Non
     return {
         "suite": {**(meta or {}), "seeds": int(vec.shape[1]), "preferences": len(weights)},
         "normalisation": {"reference_point": REFERENCE_POINT.tolist(), "ideal_point": IDEAL_POINT.tolist(),
-                          "objectives": list(COMPONENT_NAMES)},
+                          "objectives": list(OBJECTIVES)},
         "weights": weights.tolist(),
         "preferences": prefs,
         "front": {"points": points, "nondominated": masks, "per_seed": per_seed, "across_seeds": across},
@@ -181,9 +182,28 @@ def pareto_summary(per_episode: dict[str, np.ndarray], weights, meta: dict | Non
 def evaluate_front(params: EnvParams, apply_fn: Callable, policy_params, weights, episodes: int = 100,
                    suite_seed: int | None = None) -> dict:
     """:func:`run_preferences` then :func:`pareto_summary` (the suite's facts under ``suite``)."""
-    episodes = _check_episodes(episodes)
+    episodes = check_episodes(episodes)
     per_episode = run_preferences(params, apply_fn, policy_params, weights, episodes, suite_seed)
     return pareto_summary(per_episode, weights, suite_meta(params, episodes, suite_seed))
+
+
+def training_front(snapshot) -> list[dict]:
+    """The Pareto evaluation of a run during training (the ``front_fn`` of
+    :func:`morlnav.train.train`), as ``pareto.csv`` rows: every seed's current policy over
+    the weights grid of ``train.pareto_grid`` partitions, ``train.pareto_episodes`` suite
+    episodes per preference; per seed its front metrics and its outcome rates (the mean
+    over the preferences, which play the same episodes)."""
+    cfg = snapshot.cfg
+    weights = weight_grid(cfg.train.pareto_grid)
+    per_episode = run_preferences(snapshot.env_params, snapshot.agent.greedy, snapshot.policy_params, weights,
+                                  cfg.train.pareto_episodes)
+    summary = pareto_summary(per_episode, weights)
+    prefs = summary["preferences"]
+    return [{"seed": seed, "episode": snapshot.episodes, "total_steps": snapshot.total_steps[i],
+             **{m: summary["front"]["per_seed"][m][i] for m in FRONT_METRICS},
+             **{m: float(np.mean([p["per_seed"][m][i] for p in prefs]))
+                for m in ("success_rate", "collision_rate", "timeout_rate")}}
+            for i, seed in enumerate(cfg.seeds)]
 
 
 def format_front_table(summary: dict) -> Table:
@@ -193,7 +213,7 @@ def format_front_table(summary: dict) -> Table:
     table = Table(title=f"Pareto evaluation: stage {suite.get('stage', '?')}, {suite.get('episodes', '?')} "
                         f"episodes x {suite['seeds']} seed(s) x {suite['preferences']} preferences")
     table.add_column("w (goal/safety/speed/smooth)", no_wrap=True)
-    for col in ("success", "collision", "timeout", *(f"R {c}" for c in COMPONENT_NAMES)):
+    for col in ("success", "collision", "timeout", *(f"R {c}" for c in OBJECTIVES)):
         table.add_column(col, justify="right")
     for p in summary["preferences"]:
         a = p["across_seeds"]
@@ -210,4 +230,4 @@ def format_front_table(summary: dict) -> Table:
 
 __all__ = ["FRONT_METRICS", "IDEAL_POINT", "METRIC_KEYS", "REFERENCE_POINT", "cardinality", "evaluate_front",
            "expected_utility", "front_metrics", "hypervolume", "normalise", "pareto_mask", "pareto_summary",
-           "run_preferences", "vector_returns"]
+           "run_preferences", "training_front", "vector_returns"]

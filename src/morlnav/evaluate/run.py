@@ -1,23 +1,25 @@
 """Evaluate a training run from its directory: the greedy policy of every seed on the suite.
 
-A multi-objective run's policy is evaluated at one preference (``weights``; the balanced
+The policy comes from the run's newest policy file (:func:`morlnav.runs.load_policy`). A
+multi-objective run's policy is evaluated at one preference (``weights``; the balanced
 one by default) with :func:`evaluate_run`, or over a set of preferences, as a Pareto
 front, with :func:`evaluate_front_run`.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import warnings
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from morlnav.agents import with_preference
+from morlnav.agents import multi_objective_names, with_preference
 from morlnav.agents.preferences import NAMED_PREFERENCES, PreferenceError, check_weights, weight_grid
 from morlnav.evaluate.pareto import evaluate_front
-from morlnav.evaluate.suite import evaluate, write_json
-from morlnav.train.runner import env_params, load_policy
+from morlnav.evaluate.suite import check_episodes, evaluate, write_json
+from morlnav.runs import RunWarning, env_params, load_policy
+from morlnav.runs.config import ConfigError, check_suite_size, current_stage_digest, resolve_stage
 
 
 def _run_meta(run_dir, cfg) -> dict:
@@ -25,9 +27,25 @@ def _run_meta(run_dir, cfg) -> dict:
             "trained_stage": cfg.env.stage, "episodes_trained": cfg.episodes}
 
 
-def on_stage(cfg, stage: str | None):
-    """``cfg`` with its environment moved to ``stage`` (``None``: unchanged)."""
-    return cfg if stage is None else dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, stage=stage))
+def check_stage(stage: str | None) -> None:
+    """Refuse a ``--stage`` that cannot be loaded, before anything runs."""
+    if stage is not None:
+        resolve_stage(stage)
+
+
+def policy_on_stage(run_dir, stage: str | None = None):
+    """``(cfg, agent, policy_params, env_params)`` of a run, on its own stage or on ``stage``;
+    warns (a :class:`~morlnav.runs.RunWarning`) if its own stage has changed since training."""
+    cfg, agent, policy_params = load_policy(run_dir)
+    if stage is None and cfg.stage_sha256 is not None:
+        try:
+            changed = current_stage_digest(cfg) != cfg.stage_sha256
+        except ConfigError:
+            changed = True
+        if changed:
+            warnings.warn(f"the stage {cfg.env.stage} of {run_dir} has changed since it was trained (or is gone); "
+                          "evaluating on the stage as it is now", RunWarning, stacklevel=3)
+    return cfg, agent, policy_params, env_params(cfg, stage)
 
 
 def _policy_at(run_dir, agent, policy_params, weights):
@@ -36,7 +54,7 @@ def _policy_at(run_dir, agent, policy_params, weights):
     if agent.objectives == 1:
         if weights is not None:
             raise PreferenceError(f"{run_dir} is a single-objective run ({agent.name}): it takes no --weights; "
-                                  "train mo-td3, mo-ddpg or envelope-dqn for a preference-conditioned policy")
+                                  f"train {', '.join(multi_objective_names())} for a preference-conditioned policy")
         return policy_params, None
     w = check_weights(NAMED_PREFERENCES["balanced"] if weights is None else weights)
     return with_preference(policy_params, w), w
@@ -44,17 +62,17 @@ def _policy_at(run_dir, agent, policy_params, weights):
 
 def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None = None,
                  suite_seed: int | None = None, json_out: str | Path | None = None, weights=None) -> dict:
-    """Evaluate the newest checkpoint of ``run_dir`` on the fixed suite of its stage (or of
+    """Evaluate the newest policy of ``run_dir`` on the fixed suite of its stage (or of
     ``stage``), no exploration noise; the summary is also written to ``json_out`` if given.
 
-    ``weights``: the preference of a multi-objective run (4 numbers >= 0, normalised to
-    sum to 1; default ``(1/4, 1/4, 1/4, 1/4)``); an error for a single-objective run."""
-    cfg, agent, policy_params = load_policy(run_dir)
+    ``weights``: the preference of a multi-objective run (one number >= 0 per objective,
+    normalised to sum to 1; default equal weights); an error for a single-objective run."""
+    check_episodes(episodes)
+    cfg, agent, policy_params, params = policy_on_stage(run_dir, stage)
     policy_params, w = _policy_at(run_dir, agent, policy_params, weights)
-    cfg = on_stage(cfg, stage)
-    params = env_params(cfg)
     summary = evaluate(params, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
     summary["run"] = _run_meta(run_dir, cfg)
+    summary["seeds"] = list(cfg.seeds)
     if w is not None:
         summary["preference"] = [float(x) for x in w]
     if json_out is not None:
@@ -62,21 +80,29 @@ def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None 
     return summary
 
 
+def front_weights(weights=None, grid: int | None = None) -> np.ndarray:
+    """The preferences of a front: ``weights`` ``(k, N_OBJECTIVES)`` or the simplex grid of ``grid``
+    partitions (exactly one of them)."""
+    if (weights is None) == (grid is None):
+        raise ValueError("give either weights or grid (the number of partitions of the weights grid)")
+    return weight_grid(grid) if grid is not None else np.asarray(weights)
+
+
 def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = None, episodes: int = 100,
                        stage: str | None = None, suite_seed: int | None = None,
                        json_out: str | Path | None = None) -> dict:
     """The Pareto evaluation (:mod:`morlnav.evaluate.pareto`) of a multi-objective run over
-    the preferences ``weights`` ``(k, 4)`` or the simplex grid of ``grid`` partitions."""
-    if (weights is None) == (grid is None):
-        raise ValueError("give either weights or grid (the number of partitions of the weights grid)")
-    w = weight_grid(grid) if grid is not None else weights
-    cfg, agent, policy_params = load_policy(run_dir)
+    the preferences ``weights`` ``(k, N_OBJECTIVES)`` or the simplex grid of ``grid`` partitions."""
+    w = front_weights(weights, grid)
+    check_episodes(episodes)
+    cfg, agent, policy_params, params = policy_on_stage(run_dir, stage)
     if agent.objectives == 1:
         raise PreferenceError(f"{run_dir} is a single-objective run ({agent.name}): it has one policy, not a front; "
-                              "a Pareto evaluation needs mo-td3, mo-ddpg or envelope-dqn")
-    cfg = on_stage(cfg, stage)
-    summary = evaluate_front(env_params(cfg), agent.greedy, policy_params, w, episodes, suite_seed)
+                              f"a Pareto evaluation needs {', '.join(multi_objective_names())}")
+    check_suite_size(len(w), len(cfg.seeds), episodes, "the front")
+    summary = evaluate_front(params, agent.greedy, policy_params, w, episodes, suite_seed)
     summary["run"] = _run_meta(run_dir, cfg)
+    summary["seeds"] = list(cfg.seeds)
     if grid is not None:
         summary["suite"]["grid_partitions"] = int(grid)
     if json_out is not None:
@@ -92,7 +118,10 @@ def render_run(run_dir: str | Path, out: str | Path, episodes: int = 3, *, seed_
     from morlnav.render.video import check_video_suffix, record_episodes, write_video
 
     check_video_suffix(out)
-    cfg, agent, policy_params = load_policy(run_dir)
+    cfg, agent, policy_params, _ = policy_on_stage(run_dir, stage)
+    if not 0 <= seed_index < len(cfg.seeds):
+        raise ValueError(f"seed_index must be in [0, {len(cfg.seeds)}) (the run has seeds {list(cfg.seeds)}); "
+                         f"got {seed_index}")
     policy_params, _ = _policy_at(run_dir, agent, policy_params, weights)
     one = jax.tree.map(lambda x: x[seed_index], policy_params)
     act = jax.jit(agent.greedy)

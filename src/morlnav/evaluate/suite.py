@@ -29,29 +29,30 @@ upper bound on the SPL with geodesic distances); on ``empty`` the two agree.
 from __future__ import annotations
 
 import functools
-import json
 import math
 import zlib
 from collections.abc import Callable
-from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from rich.table import Table
 
-from morlnav.files import atomic_write
+from morlnav.files import format_number, write_json
+from morlnav.runs.config import check_suite_size
 from morlnav.sim import core
+from morlnav.sim.core import PRNG_IMPL
+from morlnav.sim.episode import add_step, start_stats
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, SUCCESS, TIMEOUT
 from morlnav.sim.params import EnvParams
-from morlnav.sim.rewards import COMPONENT_NAMES
+from morlnav.sim.rewards import OBJECTIVES
 
 SUITE_SEED_OFFSET = 7_340_033  # any fixed constant; moves the suite away from seeds 0, 1, 2...
-PRNG_IMPL = "threefry2x32"  # same bits with and without vmap (see morlnav.envs.jitted)
 
 # Per-episode arrays returned by run_suite, each (S, E).
 EPISODE_FIELDS = (
-    "outcome", "steps", "time", "return", *(f"return_{c}" for c in COMPONENT_NAMES),
+    "outcome", "steps", "time", "return", *(f"return_{c}" for c in OBJECTIVES),
     "path_length", "straight_line_distance", "shortest_path", "min_clearance", "smoothness", "mean_speed",
 )
 
@@ -70,7 +71,7 @@ METRICS = (
     ("smoothness", "mean |Δω| per step", "rad/s"),
     ("mean_speed", "mean linear speed", "m/s"),
     ("return", "return", ""),
-    *((f"return_{c}", f"return: {c}", "") for c in COMPONENT_NAMES),
+    *((f"return_{c}", f"return: {c}", "") for c in OBJECTIVES),
 )
 METRIC_KEYS = tuple(m[0] for m in METRICS)
 
@@ -86,7 +87,7 @@ _Z975 = 1.959963984540054
 # ----------------------------------------------------------------------------- keys
 
 
-def _check_episodes(episodes) -> int:
+def check_episodes(episodes) -> int:
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1; got {episodes!r}")
     return int(episodes)
@@ -111,7 +112,7 @@ def suite_keys(params: EnvParams, episodes: int, suite_seed: int | None = None) 
     Row ``i`` does not depend on ``episodes``. ``base`` is ``suite_seed`` or, by default,
     :func:`default_suite_seed` of ``params.stage_name``.
     """
-    episodes = _check_episodes(episodes)
+    episodes = check_episodes(episodes)
     root = jax.random.PRNGKey(_base_seed(params, suite_seed), impl=PRNG_IMPL)
     return jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.arange(episodes, dtype=jnp.uint32))
 
@@ -119,52 +120,48 @@ def suite_keys(params: EnvParams, episodes: int, suite_seed: int | None = None) 
 # ----------------------------------------------------------------------------- run
 
 
+class Motion(NamedTuple):
+    """What the suite adds to :class:`~morlnav.sim.episode.EpisodeStats`: the sums behind its
+    smoothness (mean ``|Δω|`` per step, the first step against ``ω = 0``: the robot starts at
+    rest) and its mean speed."""
+
+    abs_dw_sum: jax.Array
+    prev_omega: jax.Array
+    speed_sum: jax.Array
+
+
 def _episode(params: EnvParams, apply_fn, policy_params, key):
     """One greedy episode, scanned for ``timeout_steps`` steps; returns its metrics."""
     k_reset, k_noise = jax.random.split(key)
     obs, state = core.reset(k_reset, params)
+    stats = start_stats(core.reset_info(params, state)["min_obstacle_dist"])  # the start counts
     zero = jnp.float32(0.0)
-    acc = {
-        "done": jnp.array(False), "outcome": jnp.int32(0), "return": zero,
-        "components": jnp.zeros(4, jnp.float32), "path_length": zero,
-        "min_clearance": core.reset_info(params, state)["min_obstacle_dist"],
-        # The robot starts at rest, so the first step's Δω is measured against ω = 0.
-        "sum_dw": zero, "prev_omega": zero, "sum_v": zero,
-    }
 
     def body(carry, t):
-        obs, state, acc = carry
+        obs, state, stats, motion, done, outcome = carry
         action = apply_fn(policy_params, obs)
         obs2, state2, reward, terminated, truncated, info = core.step(
             jax.random.fold_in(k_noise, t), state, action, params)
-        live = ~acc["done"]
         omega = info["angular_velocity"]
-        new = {
-            "done": acc["done"] | terminated | truncated,
-            "outcome": info["outcome"],
-            "return": acc["return"] + reward,
-            "components": acc["components"] + info["reward_components"],
-            "path_length": acc["path_length"] + jnp.linalg.norm(state2.pos - state.pos),
-            "min_clearance": jnp.minimum(acc["min_clearance"], info["min_obstacle_dist"]),
-            "sum_dw": acc["sum_dw"] + jnp.abs(omega - acc["prev_omega"]),
-            "prev_omega": omega,
-            "sum_v": acc["sum_v"] + info["linear_velocity"],
-        }
+        new = (obs2, state2, add_step(stats, reward, info, state.pos, state2.pos),
+               Motion(motion.abs_dw_sum + jnp.abs(omega - motion.prev_omega), omega,
+                      motion.speed_sum + info["linear_velocity"]),
+               done | terminated | truncated, info["outcome"])
         # Freeze finished episodes: stepping past the end is undefined.
-        keep = lambda n, o: jnp.where(live, n, o)  # noqa: E731
-        carry = (keep(obs2, obs), jax.tree.map(keep, state2, state), jax.tree.map(keep, new, acc))
-        return carry, None
+        return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), None
 
-    (_, state, acc), _ = jax.lax.scan(body, (obs, state, acc), jnp.arange(params.timeout_steps, dtype=jnp.uint32))
+    init = (obs, state, stats, Motion(zero, zero, zero), jnp.array(False), jnp.int32(0))
+    (_, state, stats, motion, _, outcome), _ = jax.lax.scan(
+        body, init, jnp.arange(params.timeout_steps, dtype=jnp.uint32))
     n = jnp.maximum(state.steps, 1).astype(jnp.float32)
     out = {
-        "outcome": acc["outcome"], "steps": state.steps, "time": state.time, "return": acc["return"],
-        "path_length": acc["path_length"], "straight_line_distance": state.initial_goal_distance,
+        "outcome": outcome, "steps": state.steps, "time": state.time, "return": stats.reward,
+        "path_length": stats.path_length, "straight_line_distance": state.initial_goal_distance,
         "shortest_path": jnp.maximum(state.initial_goal_distance - params.goal_threshold, 0.0),
-        "min_clearance": acc["min_clearance"], "smoothness": acc["sum_dw"] / n, "mean_speed": acc["sum_v"] / n,
+        "min_clearance": stats.min_clearance, "smoothness": motion.abs_dw_sum / n, "mean_speed": motion.speed_sum / n,
     }
-    for j, c in enumerate(COMPONENT_NAMES):
-        out[f"return_{c}"] = acc["components"][j]
+    for j, c in enumerate(OBJECTIVES):
+        out[f"return_{c}"] = stats.components[j]
     return out
 
 
@@ -208,8 +205,8 @@ def run_suite(params: EnvParams, apply_fn: Callable, policy_params, episodes: in
         ``min_clearance`` (m, start included), ``smoothness`` (mean ``|Δω|`` per step, rad/s,
         the first step against ``ω = 0``), ``mean_speed`` (mean commanded linear speed, m/s).
     """
-    episodes = _check_episodes(episodes)
-    n_seeds(policy_params)
+    episodes = check_episodes(episodes)
+    check_suite_size(1, n_seeds(policy_params), episodes, "the evaluation")
     keys = suite_keys(params, episodes, suite_seed)
     out = _run_batch(params, policy_params, keys, apply_fn=apply_fn)
     return {k: np.asarray(out[k]) for k in EPISODE_FIELDS}
@@ -269,7 +266,7 @@ def _per_seed(ep: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         "mean_speed": f["mean_speed"].mean(axis=1),
         "return": f["return"].mean(axis=1),
     }
-    for c in COMPONENT_NAMES:
+    for c in OBJECTIVES:
         per[f"return_{c}"] = f[f"return_{c}"].mean(axis=1)
     return per
 
@@ -333,7 +330,7 @@ def suite_meta(params: EnvParams, episodes: int, suite_seed: int | None = None) 
     return {
         "stage": params.stage_name,
         "suite_seed": _base_seed(params, suite_seed),
-        "episodes": _check_episodes(episodes),
+        "episodes": check_episodes(episodes),
         "dt": params.dt,
         "timeout_steps": params.timeout_steps,
         "lidar_noise": params.lidar_noise,
@@ -344,7 +341,7 @@ def suite_meta(params: EnvParams, episodes: int, suite_seed: int | None = None) 
 def evaluate(params: EnvParams, apply_fn: Callable, policy_params, episodes: int = 100,
              suite_seed: int | None = None) -> dict:
     """:func:`run_suite` then :func:`summarize` (with :func:`suite_meta` under ``"suite"``)."""
-    episodes = _check_episodes(episodes)
+    episodes = check_episodes(episodes)
     per_episode = run_suite(params, apply_fn, policy_params, episodes, suite_seed)
     return summarize(per_episode, suite_meta(params, episodes, suite_seed))
 
@@ -352,17 +349,12 @@ def evaluate(params: EnvParams, apply_fn: Callable, policy_params, episodes: int
 # ----------------------------------------------------------------------------- output
 
 
-def _fmt(x) -> str:
-    return "—" if x is None else f"{x:.3f}"
-
-
 def format_mean_ci(agg: dict, percent: bool = False, digits: int = 2) -> str:
     """``{"mean", "ci95"}`` as ``"m ± h"`` (``"—"`` when undefined), fixed-point or percent."""
     m, h = agg["mean"], agg["ci95"]
     if m is None:
         return "—"
-    spec = f".{digits}%" if percent else f".{digits}f"
-    return format(m, spec) + ("" if h is None else " ± " + format(h, spec))
+    return format_number(m, digits, percent) + ("" if h is None else " ± " + format_number(h, digits, percent))
 
 
 def format_table(summary: dict) -> Table:
@@ -375,33 +367,16 @@ def format_table(summary: dict) -> Table:
     table.add_column("unit")
     table.add_column("mean", justify="right")
     table.add_column("± 95% CI", justify="right")
-    for s in range(seeds):
+    labels = summary.get("seeds") or list(range(seeds))  # a run's seeds by their values
+    for s in labels:
         table.add_column(f"seed {s}", justify="right")
     for m in summary["metrics"]:
         agg = summary["across_seeds"][m["key"]]
-        table.add_row(m["label"], m["unit"], _fmt(agg["mean"]), _fmt(agg["ci95"]),
-                      *(_fmt(v) for v in summary["per_seed"][m["key"]]))
+        table.add_row(m["label"], m["unit"], format_number(agg["mean"]), format_number(agg["ci95"]),
+                      *(format_number(v) for v in summary["per_seed"][m["key"]]))
     return table
 
 
-def _sanitize(obj):
-    """Replace non-finite floats by None, NumPy scalars by Python ones (strict JSON)."""
-    if isinstance(obj, dict):
-        return {str(k): _sanitize(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_sanitize(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _sanitize(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return _json_float(obj)
-    return obj
-
-
-def write_json(summary: dict, path: str | Path) -> Path:
-    """Write ``summary`` as strict JSON (NaN as null), atomically: a temp file, then ``os.replace``."""
-    text = json.dumps(_sanitize(summary), indent=2, allow_nan=False)
-    return atomic_write(path, lambda f: f.write((text + "\n").encode()))
+__all__ = ["EPISODE_FIELDS", "METRICS", "METRIC_KEYS", "check_episodes", "default_suite_seed", "evaluate",
+           "format_mean_ci", "format_table", "mean_ci95", "n_seeds", "run_suite", "suite_keys", "suite_meta",
+           "summarize", "t_quantile_975", "write_json"]

@@ -1,5 +1,6 @@
-# The reference code's settings, exactly (SPEC §4). They learn slowly: users of the
-# reference report 8,000+ episodes without convergence.
+# The reference code's settings, exactly (docs/TRAINING.md lists them). They learn slowly:
+# users of the reference report 8,000+ episodes without convergence.
+# `common` holds the settings every algorithm has; each algorithm's section its own.
 common:
   agent:
     hidden: [512, 512]
@@ -7,10 +8,8 @@ common:
     buffer_size: 1000000
     gamma: 0.99
     lr: 0.003
-    actor_lr: 0.0  # the same as lr
     weight_decay: 0.01
     max_grad_norm: 0.0
-    tau: 0.003
     warmup_steps: 25000
     train_every: 1
     gradient_steps: 1
@@ -27,12 +26,16 @@ dqn:
     eps_end: 0.05
 ddpg:
   agent:
+    actor_lr: 0.0  # the same as lr
+    tau: 0.003
     critic_loss: huber
     exploration: ou
     ou_theta: 0.15
     ou_sigma: 0.1
 td3:
   agent:
+    actor_lr: 0.0  # the same as lr
+    tau: 0.003
     critic_loss: huber
     exploration: ou
     ou_theta: 0.15

@@ -1,4 +1,5 @@
 # Our settings, chosen by measured runs (docs/TUNING.md records them).
+# `common` holds the settings every algorithm has; each algorithm's section its own.
 common:
   agent:
     hidden: [128, 128]
@@ -8,7 +9,6 @@ common:
     lr: 0.001
     weight_decay: 0.0
     max_grad_norm: 10.0
-    tau: 0.005
     warmup_steps: 5000
     train_every: 1
     gradient_steps: 1
@@ -24,12 +24,14 @@ dqn:
     eps_end: 0.05
 ddpg:
   agent:
+    tau: 0.005
     actor_lr: 0.0001
     critic_loss: mse
     exploration: gaussian
     noise_sigma: 0.2
 td3:
   agent:
+    tau: 0.005
     critic_loss: mse
     exploration: gaussian
     noise_sigma: 0.2

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from morlnav.files import atomic_path
+from morlnav.sim.core import DISCRETE_ACTIONS
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
@@ -114,10 +115,8 @@ def goal_seeking_policy(env, *, turn_gain: float = 2.0, facing: float = 0.35) ->
     the left, i.e. counter-clockwise). The turn rate is proportional to the angle; the
     forward speed is full when the goal is straight ahead and falls to zero at
     ``facing`` rad off. Obstacles are ignored. For a discrete env the nearest of the five
-    actions in :data:`morlnav.envs.nav_env.DISCRETE_ACTIONS` is chosen.
+    actions in :data:`morlnav.sim.core.DISCRETE_ACTIONS` is chosen.
     """
-    from morlnav.envs.nav_env import DISCRETE_ACTIONS
-
     discrete = bool(getattr(env, "discrete", False))
     table = np.asarray(DISCRETE_ACTIONS, np.float32)
 

@@ -4,7 +4,8 @@ A run directory holds ``config.yaml`` (``algo``, ``preset``, ``seeds``, ``env.st
 (one row per seed and episode).  From one or more runs this module writes:
 
 * ``reward_curves_{stage}.png/.csv`` (Figs. 5-6): per-window mean reward, mean over seeds, shaded min-max over seeds;
-* ``panel_{algo}_{preset}_{stage}.png/.csv`` (Fig. 7): cumulative outcomes, critic loss, actor loss, reward;
+* ``panel_{algo}_{preset}_{stage}.png/.csv`` (Fig. 7): cumulative outcomes, critic loss, actor loss, reward (two
+  runs of the same algorithm, preset and stage add their directory's name: one panel each);
 * ``best_episodes.csv/.md``: each run's four best windows beside the paper's four best episodes.
 
 Conventions shared by all outputs:
@@ -19,7 +20,6 @@ Conventions shared by all outputs:
 from __future__ import annotations
 
 import csv
-import io
 import json
 import os
 import re
@@ -32,7 +32,8 @@ import numpy as np
 import yaml
 from matplotlib.figure import Figure
 
-from morlnav.files import atomic_write
+from morlnav.files import atomic_write, format_number, write_csv, write_text
+from morlnav.runs.rundir import run_names
 
 OUTCOMES = ("SUCCESS", "COLLISION_WALL", "COLLISION_OBSTACLE", "TIMEOUT")
 OUTCOME_COLORS = {"SUCCESS": "tab:green", "COLLISION_WALL": "tab:red", "COLLISION_OBSTACLE": "tab:orange",
@@ -197,9 +198,15 @@ def _curve(run: Run, column: str, window: int) -> _Curve:
 
 
 def _labels(runs: Sequence[Run]) -> list[str]:
-    """``algo (preset)``, plus the directory name where two runs would otherwise share a label."""
+    """``algo (preset)``, plus the directory's name where two runs would otherwise share a label."""
     base = [r.label for r in runs]
-    return [f"{b} [{r.path.name}]" if base.count(b) > 1 else b for b, r in zip(base, runs, strict=True)]
+    names = run_names([r.path for r in runs])
+    return [f"{b} [{names[str(r.path)]}]" if base.count(b) > 1 else b for b, r in zip(base, runs, strict=True)]
+
+
+def stage_label(stage: str) -> str:
+    """A stage as figures name it: a shipped name, or a stage file's name without its folder."""
+    return Path(stage).stem if stage.endswith((".yaml", ".yml", ".json")) else stage
 
 
 def _slug(text: str) -> str:
@@ -210,10 +217,12 @@ def reward_curves(runs: Sequence[Run], out_dir: str | os.PathLike, window: int =
     """Figs. 5-6: per stage, one line per run of the per-window mean reward (mean over seeds, min-max band).
 
     Writes ``reward_curves_{stage}.png`` and ``reward_curves_{stage}.csv`` (columns ``algo, preset, episode_end,
-    mean, low, high, n_seeds``; ``low``/``high`` are the min/max over seeds).  Returns the written paths.
+    mean, low, high, n_seeds, run``; ``low``/``high`` are the min/max over seeds, ``run`` names the run by its
+    directory).  Returns the written paths.
     """
     out_dir = Path(out_dir)
     labels = dict(zip(map(id, runs), _labels(runs), strict=True))
+    names = run_names([r.path for r in runs])
     written = []
     for stage in sorted({r.stage for r in runs}):
         stage_runs = [r for r in runs if r.stage == stage]
@@ -227,17 +236,17 @@ def reward_curves(runs: Sequence[Run], out_dir: str | os.PathLike, window: int =
             (line,) = ax.plot(curve.ends, curve.mean, marker="." if len(curve.ends) < 3 else None, label=label)
             if len(run.episodes) > 1:
                 ax.fill_between(curve.ends, curve.low, curve.high, color=line.get_color(), alpha=0.2, linewidth=0)
-            rows += [[run.algo, run.preset, *vals] for vals in zip(curve.ends, curve.mean, curve.low, curve.high,
-                                                                   curve.n_seeds, strict=True)]
+            rows += [[run.algo, run.preset, *vals, names[str(run.path)]]
+                     for vals in zip(curve.ends, curve.mean, curve.low, curve.high, curve.n_seeds, strict=True)]
         ax.set_title(f"Stage {stage}: mean reward per {window} episodes ({BAND_LABEL})")
         ax.set_xlabel("episode")
         ax.set_ylabel("reward")
         ax.grid(alpha=0.3)
         ax.legend()
-        stem = out_dir / f"reward_curves_{_slug(stage)}"
-        written += [_save_figure(fig, stem.with_suffix(".png")),
-                    _write_csv(stem.with_suffix(".csv"),
-                               ["algo", "preset", "episode_end", "mean", "low", "high", "n_seeds"], rows)]
+        stem = out_dir / f"reward_curves_{_slug(stage_label(stage))}"
+        written += [save_figure(fig, stem.with_suffix(".png")),
+                    write_csv(stem.with_suffix(".csv"),
+                               ["algo", "preset", "episode_end", "mean", "low", "high", "n_seeds", "run"], rows)]
     return written
 
 
@@ -256,7 +265,7 @@ def _cumulative_outcomes(run: Run) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return np.arange(1, n + 1), counts
 
 
-def training_panel(run: Run, out_dir: str | os.PathLike, window: int = 100) -> Path:
+def training_panel(run: Run, out_dir: str | os.PathLike, window: int = 100, name: str | None = None) -> Path:
     """Fig. 7 for one run: a 2x2 panel of cumulative outcomes, critic loss, actor loss and reward per window.
 
     Outcome counts are summed over seeds; losses and reward are per-window means, averaged over seeds (NaN, i.e.
@@ -305,9 +314,15 @@ def training_panel(run: Run, out_dir: str | os.PathLike, window: int = 100) -> P
     fig.suptitle(f"{run.label}, stage {run.stage}, {len(run.episodes)} seed(s)")
     fig.tight_layout()
 
-    stem = out_dir / f"panel_{_slug(run.algo)}_{_slug(run.preset)}_{_slug(run.stage)}"
-    _write_csv(stem.with_suffix(".csv"), ["series", "episode", "value", "n_seeds"], rows)
-    return _save_figure(fig, stem.with_suffix(".png"))
+    stem = out_dir / (name or panel_name(run))
+    write_csv(stem.with_suffix(".csv"), ["series", "episode", "value", "n_seeds"], rows)
+    return save_figure(fig, stem.with_suffix(".png"))
+
+
+def panel_name(run: Run, directory: str | None = None) -> str:
+    """``panel_{algo}_{preset}_{stage}``, with ``_{directory}`` when given."""
+    stem = f"panel_{_slug(run.algo)}_{_slug(run.preset)}_{_slug(stage_label(run.stage))}"
+    return stem + (f"_{_slug(directory)}" if directory else "")
 
 
 def paper_results() -> dict:
@@ -324,6 +339,7 @@ def best_episodes_table(runs: Sequence[Run], out_dir: str | os.PathLike, window:
     """
     out_dir = Path(out_dir)
     paper = paper_results()
+    names = run_names([r.path for r in runs])
     rows = []
     for run in runs:
         w = _effective_window(run, window)
@@ -336,10 +352,10 @@ def best_episodes_table(runs: Sequence[Run], out_dir: str | os.PathLike, window:
         blank = [("", "")]
         for rank, (mine, paper_pair) in enumerate(zip(ours + blank * (TOP_N - len(ours)),
                                                       theirs + blank * (TOP_N - len(theirs)), strict=True)):
-            rows.append([run.path.name, run.algo, run.preset, run.stage, w, rank + 1, *mine, *paper_pair])
+            rows.append([names[str(run.path)], run.algo, run.preset, run.stage, w, rank + 1, *mine, *paper_pair])
 
     header = ["run", "algo", "preset", "stage", "window", "rank", "episode", "reward", "paper_episode", "paper_reward"]
-    csv_path = _write_csv(out_dir / "best_episodes.csv", header, rows)
+    csv_path = write_csv(out_dir / "best_episodes.csv", header, rows)
 
     labels = dict(zip(map(id, runs), _labels(runs), strict=True))
     md = ["# Four best episodes", "",
@@ -352,20 +368,20 @@ def best_episodes_table(runs: Sequence[Run], out_dir: str | os.PathLike, window:
             md.append(f"| {labels[id(run)]} | {run.stage} | {row[5]} | {row[6]} | {_fmt(row[7])} | {row[8]} | "
                       f"{row[9]} |")
     md += ["", "Notes on the paper's numbers:", "", *(f"- {note}" for note in paper["notes"]), ""]
-    _write_text(out_dir / "best_episodes.md", "\n".join(md))
+    write_text(out_dir / "best_episodes.md", "\n".join(md))
     return csv_path
 
 
 def _fmt(value: float | str) -> str:
-    return f"{value:.1f}" if isinstance(value, float) else str(value)
+    return format_number(value, 1) if isinstance(value, float) else str(value)
 
 
 def plot_runs(run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike, window: int = 100) -> list[Path]:
     """Load every run and write all figures, their CSVs and the best-episodes table into ``out_dir``.
 
     Returns the written paths: reward curves (PNG, CSV per stage), one panel PNG and CSV per run, then
-    ``best_episodes.csv`` and ``best_episodes.md``.  Runs sharing algo, preset and stage share a panel file name,
-    so the later one's panel replaces the earlier one's.
+    ``best_episodes.csv`` and ``best_episodes.md``.  Runs sharing algo, preset and stage have their directory's name
+    added to their panel's file name.
     """
     runs = [load_run(d) for d in run_dirs]
     if not runs:
@@ -373,33 +389,16 @@ def plot_runs(run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = reward_curves(runs, out_dir, window)
-    for run in runs:
-        png = training_panel(run, out_dir, window)
+    stems = [panel_name(run) for run in runs]
+    names = run_names([r.path for r in runs])
+    for run, stem in zip(runs, stems, strict=True):
+        shared = stems.count(stem) > 1  # two runs of one algorithm, preset and stage: one panel each
+        png = training_panel(run, out_dir, window, panel_name(run, names[str(run.path)]) if shared else stem)
         written += [png, png.with_suffix(".csv")]
     table = best_episodes_table(runs, out_dir, window)
     return written + [table, table.with_suffix(".md")]
 
 
-def _save_figure(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Write a matplotlib figure as a PNG, atomically."""
     return atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
-
-
-def _write_text(path: Path, text: str) -> Path:
-    return atomic_write(path, lambda fh: fh.write(text.encode()))
-
-
-def _write_csv(path: Path, header: list[str], rows: list[list]) -> Path:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows([_fmt_cell(v) for v in row] for row in rows)
-    return _write_text(path, buf.getvalue())
-
-
-def _fmt_cell(value) -> str:
-    # repr-exact floats keep the CSVs faithful to what was plotted; NaN written as the training log writes it.
-    if isinstance(value, float | np.floating):
-        return "nan" if np.isnan(value) else repr(float(value))
-    if isinstance(value, np.integer):
-        return str(int(value))
-    return str(value)

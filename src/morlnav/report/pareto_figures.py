@@ -20,8 +20,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from morlnav.evaluate.pareto import mean_points, pareto_mask
-from morlnav.report.figures import _save_figure, _write_csv
-from morlnav.sim.rewards import COMPONENT_NAMES
+from morlnav.files import write_csv
+from morlnav.report.figures import save_figure
+from morlnav.runs.rundir import run_names
+from morlnav.sim.rewards import N_OBJECTIVES, OBJECTIVES
 
 MARKERS = ("s", "^", "D", "v", "P", "X", "*")
 
@@ -29,32 +31,35 @@ MARKERS = ("s", "^", "D", "v", "P", "X", "*")
 def front_figure(front_summary: dict, out_dir: str | os.PathLike, single_objective: Sequence[tuple[str, Sequence]] = (),
                  name: str = "front") -> list[Path]:
     """The front in the six objective pairs, with ``single_objective`` agents as
-    ``(label, mean vector return (4,))`` markers. Writes ``<name>.png`` and ``<name>.csv``."""
+    ``(label, mean vector return (N_OBJECTIVES,))`` markers. Writes ``<name>.png`` and ``<name>.csv``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pts = mean_points(front_summary)
     nd = pareto_mask(pts)
     weights = np.asarray(front_summary["weights"])
     fig = Figure(figsize=(13, 8), layout="constrained")
-    axes = fig.subplots(2, 3).ravel()
-    for ax, (i, j) in zip(axes, itertools.combinations(range(4), 2), strict=True):
+    pairs = list(itertools.combinations(range(N_OBJECTIVES), 2))
+    axes = fig.subplots(-(-len(pairs) // 3), 3, squeeze=False).ravel()
+    for ax in axes[len(pairs):]:
+        ax.set_visible(False)
+    for ax, (i, j) in zip(axes, pairs, strict=False):
         ax.scatter(pts[~nd, i], pts[~nd, j], facecolors="none", edgecolors="tab:blue", label="dominated preference")
         ax.scatter(pts[nd, i], pts[nd, j], color="tab:blue", label="non-dominated preference")
         for k, (label, vec) in enumerate(single_objective):
             ax.scatter([vec[i]], [vec[j]], marker=MARKERS[k % len(MARKERS)], s=80, color=f"C{k + 1}", label=label,
                        edgecolors="black")
-        ax.set_xlabel(f"return: {COMPONENT_NAMES[i]}")
-        ax.set_ylabel(f"return: {COMPONENT_NAMES[j]}")
+        ax.set_xlabel(f"return: {OBJECTIVES[i]}")
+        ax.set_ylabel(f"return: {OBJECTIVES[j]}")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     run = front_summary.get("run", {})
     fig.suptitle(f"Front of {run.get('algo', 'the policy')} over {len(pts)} preferences, stage "
                  f"{front_summary['suite'].get('stage', '?')} (mean over {front_summary['suite']['seeds']} seed(s))")
     rows = [["preference", *map(float, w), *map(float, p), bool(m)] for w, p, m in zip(weights, pts, nd, strict=True)]
-    rows += [[label, "", "", "", "", *map(float, vec), ""] for label, vec in single_objective]
-    header = ["agent", *(f"w_{c}" for c in COMPONENT_NAMES), *(f"return_{c}" for c in COMPONENT_NAMES),
+    rows += [[label, *[""] * N_OBJECTIVES, *map(float, vec), ""] for label, vec in single_objective]
+    header = ["agent", *(f"w_{c}" for c in OBJECTIVES), *(f"return_{c}" for c in OBJECTIVES),
               "nondominated"]
-    return [_save_figure(fig, out / f"{name}.png"), _write_csv(out / f"{name}.csv", header, rows)]
+    return [save_figure(fig, out / f"{name}.png"), write_csv(out / f"{name}.csv", header, rows)]
 
 
 def _agg(pref: dict, key: str) -> tuple[float, float]:
@@ -94,7 +99,7 @@ def sweep_figure(sweep_summary: dict, out_dir: str | os.PathLike, name: str = "s
     header = ["w_safety", *(f"{k}_{x}" for k in ("collision_rate", "success_rate", "time_to_goal")
                             for x in ("mean", "ci95"))]
     rows = [[float(si), *(float(v) for key in series for v in series[key][i])] for i, si in enumerate(s)]
-    return [_save_figure(fig, out / f"{name}.png"), _write_csv(out / f"{name}.csv", header, rows)]
+    return [save_figure(fig, out / f"{name}.png"), write_csv(out / f"{name}.csv", header, rows)]
 
 
 def read_pareto_log(run_dir: str | os.PathLike) -> list[dict]:
@@ -111,6 +116,7 @@ def hypervolume_figure(run_dirs: Sequence[str | os.PathLike], out_dir: str | os.
     """Hypervolume over training episodes (mean over seeds, min-max band), one line per
     run that has a ``pareto.csv``; [] if none has."""
     out = Path(out_dir)
+    names = run_names(run_dirs)
     logs = [(Path(d), read_pareto_log(d)) for d in run_dirs]
     logs = [(d, rows) for d, rows in logs if rows]
     if not logs:
@@ -123,9 +129,9 @@ def hypervolume_figure(run_dirs: Sequence[str | os.PathLike], out_dir: str | os.
         episodes = sorted({r["episode"] for r in rows})
         per = [[r["hypervolume"] for r in rows if r["episode"] == e] for e in episodes]
         mean = np.array([np.mean(v) for v in per])
-        ax.plot(episodes, mean, marker="o", label=d.name)
+        ax.plot(episodes, mean, marker="o", label=names[str(d)])
         ax.fill_between(episodes, [min(v) for v in per], [max(v) for v in per], alpha=0.2)
-        csv_rows += [[d.name, int(e), float(np.mean(v)), float(min(v)), float(max(v)), len(v)]
+        csv_rows += [[names[str(d)], int(e), float(np.mean(v)), float(min(v)), float(max(v)), len(v)]
                      for e, v in zip(episodes, per, strict=True)]
     ax.set_xlabel("episode")
     ax.set_ylabel("hypervolume (normalised returns)")
@@ -133,4 +139,4 @@ def hypervolume_figure(run_dirs: Sequence[str | os.PathLike], out_dir: str | os.
     ax.legend()
     fig.suptitle("Hypervolume over training (mean over seeds, min–max band)")
     header = ["run", "episode", "hypervolume_mean", "hypervolume_min", "hypervolume_max", "seeds"]
-    return [_save_figure(fig, out / f"{name}.png"), _write_csv(out / f"{name}.csv", header, csv_rows)]
+    return [save_figure(fig, out / f"{name}.png"), write_csv(out / f"{name}.csv", header, csv_rows)]

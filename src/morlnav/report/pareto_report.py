@@ -5,12 +5,29 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from morlnav.agents.preferences import safety_sweep
+from morlnav.agents.preferences import safety_sweep, weight_grid
 from morlnav.evaluate.pareto import dominance_margin, format_front_table, mean_points
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
-from morlnav.evaluate.suite import write_json
+from morlnav.evaluate.suite import check_episodes
+from morlnav.files import write_json
 from morlnav.report.pareto_figures import front_figure, hypervolume_figure, sweep_figure
-from morlnav.sim.rewards import COMPONENT_NAMES
+from morlnav.runs import read_config
+from morlnav.runs.config import ConfigError, check_suite_size
+from morlnav.runs.rundir import run_names
+from morlnav.sim.rewards import OBJECTIVES
+
+
+def check_request(run_dir, against, out_dir, grid: int, sweep: int, episodes: int) -> None:
+    """Refuse a ``pareto`` request that cannot run, before anything is evaluated."""
+    check_episodes(episodes)
+    seeds = len(read_config(run_dir).seeds)
+    check_suite_size(len(weight_grid(grid)), seeds, episodes, "--grid and --episodes")
+    check_suite_size(len(safety_sweep(sweep)), seeds, episodes, "--sweep and --episodes")
+    for d in against:
+        read_config(d)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
 
 
 def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, episodes: int = 50,
@@ -18,16 +35,20 @@ def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, e
     """Writes ``pareto.json`` (front, sweep, single-objective points and their dominance
     margins), ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run
     logged one) and their CSVs into ``out_dir``; returns the paths."""
+    check_request(run_dir, against, out_dir, grid, sweep, episodes)
     out = Path(out_dir)
     front = evaluate_front_run(run_dir, grid=grid, episodes=episodes)
-    stage = front["suite"]["stage"]
+    stage = front["run"]["trained_stage"]
     sweep_summary = evaluate_front_run(run_dir, safety_sweep(sweep), episodes=episodes)
     mean_front = mean_points(front)
     others = []
+    names = run_names(against)
     for d in against:
         s = evaluate_run(d, episodes, stage=stage)
-        vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in COMPONENT_NAMES]
+        vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
         label = s["run"]["algo"] + (" @ balanced" if "preference" in s else "")
+        if sum(read_config(x).algo == s["run"]["algo"] for x in against) > 1:
+            label += f" [{names[str(d)]}]"  # two runs of one algorithm: told apart by their directories
         others.append({"run": str(d), "label": label, "vector_return": vec,
                        "success_rate": s["across_seeds"]["success_rate"],
                        "collision_rate": s["across_seeds"]["collision_rate"],

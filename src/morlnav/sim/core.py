@@ -20,20 +20,25 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import jax.scipy.special
+import numpy as np
 
 from morlnav.sim import geometry as geo
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, NONE, SUCCESS, TIMEOUT
 from morlnav.sim.params import EnvParams
-from morlnav.sim.rewards import reward_terms, reward_vector, scalar_reward
+from morlnav.sim.rewards import N_OBJECTIVES, reward_terms, reward_vector, scalar_reward
 
 OBS_SIZE = 44
 # Normalised action of a robot at rest (v = 0, omega = 0): the "previous action" at reset.
 REST_ACTION = (-1.0, 0.0)
-# Discrete actions (DQN), in normalised units (a0, a1).
-DISCRETE_ACTIONS = jnp.array(
-    [[0.3, -1.0], [0.3, -0.5], [1.0, 0.0], [0.3, 0.5], [0.3, 1.0]], dtype=jnp.float32
-)
-_START_CANDIDATES = 16
+# Discrete actions (DQN), in normalised units (a0, a1). A NumPy constant: a JAX array made at
+# import would start JAX's backend for whoever imports morlnav.
+DISCRETE_ACTIONS = np.array([[0.3, -1.0], [0.3, -0.5], [1.0, 0.0], [0.3, 0.5], [0.3, 1.0]], dtype=np.float32)
+N_DISCRETE = DISCRETE_ACTIONS.shape[0]
+# Keys are threefry2x32, JAX's default: it gives the same bits with and without vmap, so a
+# batched env or evaluation replays the single one (rbg / unsafe_rbg dispatch faster but differ).
+PRNG_IMPL = "threefry2x32"
+_START_CANDIDATES = 16  # (start, goal) candidates per round of the reset's search
+_START_ROUNDS = 64  # rounds before the reset falls back to the stage's known valid pair
 
 
 class EnvState(NamedTuple):
@@ -109,6 +114,11 @@ def _normal16(key, n):
     return jnp.sqrt(2.0) * jax.scipy.special.erfinv(u)
 
 
+def discrete_action(index):
+    """The normalised continuous action of discrete action ``index`` (a traced int is fine)."""
+    return jnp.asarray(DISCRETE_ACTIONS)[index]
+
+
 def goal_polar(pos, heading, goal):
     """Goal distance (m) and angle in the robot frame (rad, in [-pi, pi))."""
     delta = goal - pos
@@ -155,7 +165,10 @@ def _sample_start_goal(key, params: EnvParams, movers):
     """A valid (start, goal) pair by rejection sampling.
 
     One batch of candidates nearly always holds a valid pair (the while loop's body then
-    never runs, which matters under ``vmap``, where every env pays for any env's retry)."""
+    never runs, which matters under ``vmap``, where every env pays for any env's retry).
+    The search is bounded: after ``_START_ROUNDS`` rounds without a valid pair (movers
+    crowding the free space) it returns the stage's pair found when it was loaded
+    (``params.fallback_start`` / ``fallback_goal``), so a reset always ends."""
     half = params.arena_half_width - params.start_static_margin
 
     def candidates(k):
@@ -170,13 +183,19 @@ def _sample_start_goal(key, params: EnvParams, movers):
         return s_ok[i] & g_ok[j], starts[i], goals[j]
 
     def body(carry):
-        k, _, _, _ = carry
+        k, _, _, _, rounds = carry
         k, sub = jax.random.split(k)
-        return (k, *candidates(sub))
+        ok, start, goal = candidates(sub)
+        # The last round takes the stage's known valid pair if it found none (inside the loop,
+        # which nearly never runs, so that the usual path computes exactly what it did).
+        last = rounds + 1 >= _START_ROUNDS
+        start = jnp.where(last & ~ok, jnp.asarray(params.fallback_start, jnp.float32), start)
+        goal = jnp.where(last & ~ok, jnp.asarray(params.fallback_goal, jnp.float32), goal)
+        return k, ok | last, start, goal, rounds + 1
 
     k0, k1 = jax.random.split(key)
-    init = (k0, *candidates(k1))
-    _, _, start, goal = jax.lax.while_loop(lambda c: ~c[1], body, init)
+    init = (k0, *candidates(k1), jnp.int32(1))
+    _, _, start, goal, _ = jax.lax.while_loop(lambda c: ~c[1], body, init)
     return start, goal
 
 
@@ -296,5 +315,5 @@ def reset_info(params: EnvParams, state: EnvState):
         "min_obstacle_dist": clearance,
         "linear_velocity": jnp.float32(0.0),
         "angular_velocity": jnp.float32(0.0),
-        "reward_components": jnp.zeros(4, jnp.float32),
+        "reward_components": jnp.zeros(N_OBJECTIVES, jnp.float32),
     }

@@ -16,11 +16,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from morlnav.sim.stage import Stage, load_stage
+from morlnav.sim.stage import (
+    MIN_GOAL_DISTANCE,
+    START_MOVER_MARGIN,
+    START_STATIC_MARGIN,
+    Stage,
+    free_start_goal,
+    load_stage,
+)
 
 REWARD_VARIANTS = ("paper", "reference")
 
-# Robot and sensor facts of the TurtleBot3 Burger and the reference project (SPEC §1-2).
+# Robot and sensor facts of the TurtleBot3 Burger and the reference project (docs/WORLD.md).
 V_MAX = 0.22
 W_MAX = 2.0
 N_BEAMS = 40
@@ -33,6 +40,10 @@ OBSTACLE_PENALTY_DISTANCE = 0.22
 # The longest distance the robot may move between two collision checks. Below the
 # collision threshold, so a step can never carry the robot through a wall or a box.
 MAX_SUBSTEP_TRAVEL = 0.05
+# Limits that keep one step and one episode bounded: a dt above MAX_SUBSTEPS * 0.05 / 0.22
+# (~7.3 s) or an episode of more than MAX_EPISODE_STEPS steps would compile and run for hours.
+MAX_SUBSTEPS = 32
+MAX_EPISODE_STEPS = 20_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,9 +74,12 @@ class EnvParams:
     collision_threshold: float = COLLISION_THRESHOLD
     goal_threshold: float = GOAL_THRESHOLD
     obstacle_penalty_distance: float = OBSTACLE_PENALTY_DISTANCE
-    start_static_margin: float = 0.35
-    start_mover_margin: float = 0.5
-    min_goal_distance: float = 1.0
+    start_static_margin: float = START_STATIC_MARGIN
+    start_mover_margin: float = START_MOVER_MARGIN
+    min_goal_distance: float = MIN_GOAL_DISTANCE
+    # A valid (start, goal) of the stage, used if reset's bounded random search finds none.
+    fallback_start: tuple[float, float] = (0.0, 0.0)
+    fallback_goal: tuple[float, float] = (0.0, 0.0)
 
     @property
     def n_movers(self) -> int:
@@ -142,9 +156,17 @@ def make_params(
             raise ValueError(f"{name} must be a finite number > 0 (seconds); got {value!r}")
     if not _is_real(lidar_noise) or not math.isfinite(lidar_noise) or lidar_noise < 0:
         raise ValueError(f"lidar_noise must be a finite number >= 0 (metres); got {lidar_noise!r}")
-    st = load_stage(stage)
-    boxes, times, xs, ys, period, radius = _stage_arrays(st)
     n_substeps = max(1, math.ceil(V_MAX * float(dt) / MAX_SUBSTEP_TRAVEL - 1e-9))
+    if n_substeps > MAX_SUBSTEPS:
+        raise ValueError(f"dt must be <= {MAX_SUBSTEPS * MAX_SUBSTEP_TRAVEL / V_MAX:.2f} s (at most {MAX_SUBSTEPS} "
+                         f"collision checks of {MAX_SUBSTEP_TRAVEL} m per step); got {dt!r}")
+    timeout_steps = max(1, int(round(float(timeout) / float(dt))))
+    if timeout_steps > MAX_EPISODE_STEPS:
+        raise ValueError(f"timeout / dt must be <= {MAX_EPISODE_STEPS} steps per episode; got {timeout!r} / {dt!r} "
+                         f"= {timeout_steps} steps")
+    st = load_stage(stage)
+    fallback_start, fallback_goal = free_start_goal(st)
+    boxes, times, xs, ys, period, radius = _stage_arrays(st)
     return EnvParams(
         boxes=jnp.asarray(boxes),
         mover_times=jnp.asarray(times),
@@ -157,8 +179,10 @@ def make_params(
         arena_half_width=float(st.arena_half_width),
         reward_variant=reward,
         dt=float(dt),
-        timeout_steps=max(1, int(round(float(timeout) / float(dt)))),
+        timeout_steps=timeout_steps,
         lidar_noise=float(lidar_noise),
         random_mover_phase=bool(random_mover_phase),
         n_substeps=n_substeps,
+        fallback_start=fallback_start,
+        fallback_goal=fallback_goal,
     )

@@ -26,7 +26,10 @@ import jax.numpy as jnp
 
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, SUCCESS
 
-COMPONENT_NAMES = ("goal", "safety", "speed", "smoothness")
+# The objectives, in the order of the vector reward: the one tuple every layer uses (replay,
+# training records, CSV columns, TensorBoard tags, reward space, reports).
+OBJECTIVES = ("goal", "safety", "speed", "smoothness")
+N_OBJECTIVES = len(OBJECTIVES)
 SUCCESS_BONUS = 2500.0
 COLLISION_PENALTY = -2000.0
 OBSTACLE_PENALTY = -20.0
@@ -72,8 +75,12 @@ def reward_vector(terms):
 
 
 def scalar_reward(vector):
-    """The scalar reward: the plain sum of the vector, in component order."""
-    return vector[..., 0] + vector[..., 1] + vector[..., 2] + vector[..., 3]
+    """The scalar reward: the plain sum of the vector, in component order (left to right,
+    so the float32 rounding is fixed)."""
+    total = vector[..., 0]
+    for i in range(1, N_OBJECTIVES):
+        total = total + vector[..., i]
+    return total
 
 
 def reward_bounds(variant: str, v_max: float = 0.22, w_max: float = 2.0):

@@ -35,6 +35,16 @@ class StageError(ValueError):
     """A stage name is unknown or a stage file is malformed."""
 
 
+# Where an episode may start and end (the simulator's reset samples these): the start at
+# least START_STATIC_MARGIN from walls and boxes and START_MOVER_MARGIN from every mover,
+# the goal at least START_STATIC_MARGIN from walls and boxes and MIN_GOAL_DISTANCE from
+# the start.
+START_STATIC_MARGIN = 0.35
+START_MOVER_MARGIN = 0.5
+MIN_GOAL_DISTANCE = 1.0
+FREE_SPACE_GRID = 0.1  # m, the lattice on which a stage's free space is checked when it is loaded
+
+
 @dataclass(frozen=True)
 class Box:
     center: tuple[float, float]
@@ -176,7 +186,45 @@ def stage_from_dict(data, source: str = "<memory>") -> Stage:
             frames.append((period, frames[0][1], frames[0][2]))
         movers.append(Mover(str(m.get("name", f"mover{i + 1}")), radius, period, tuple(frames)))
 
-    return Stage(name, description, half, tuple(boxes), tuple(movers), source)
+    stage = Stage(name, description, half, tuple(boxes), tuple(movers), source)
+    free_start_goal(stage)  # a stage that cannot host an episode fails here, not in a reset loop
+    return stage
+
+
+def _static_clearance(points: np.ndarray, stage: Stage) -> np.ndarray:
+    """Clearance of ``points`` (N, 2) to the walls and the static boxes, in NumPy."""
+    clear = stage.arena_half_width - np.max(np.abs(points), axis=1)
+    for b in stage.static_boxes:
+        d = np.abs(points - np.asarray(b.center)) - np.asarray(b.half_size)
+        outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
+        clear = np.minimum(clear, outside + np.minimum(np.max(d, axis=1), 0.0))
+    return clear
+
+
+def free_start_goal(stage: Stage) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A valid (start, goal) pair of ``stage`` (movers at their t = 0 positions), found on a
+    lattice of :data:`FREE_SPACE_GRID`; :class:`StageError` naming the stage's file when its
+    free space holds none. The simulator's reset falls back to this pair if its bounded
+    random search finds no valid one."""
+    half = stage.arena_half_width - START_STATIC_MARGIN
+    if half < 0:
+        raise StageError(f"{stage.source}: the arena (half width {stage.arena_half_width} m) is too small to hold "
+                         f"a start {START_STATIC_MARGIN} m from its walls")
+    axis = np.arange(-half, half + 1e-9, FREE_SPACE_GRID)
+    pts = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    goal_ok = _static_clearance(pts, stage) >= START_STATIC_MARGIN - 1e-9
+    start_ok = goal_ok.copy()
+    for m in stage.movers:
+        start_ok &= np.linalg.norm(pts - np.asarray(m.position(0.0)), axis=1) - m.radius >= START_MOVER_MARGIN
+    goals = pts[goal_ok]
+    for start in pts[start_ok]:  # nearly always the first start has a goal far enough away
+        dist = np.linalg.norm(goals - start, axis=1)
+        j = int(np.argmax(dist))
+        if dist[j] >= MIN_GOAL_DISTANCE:
+            return (float(start[0]), float(start[1])), (float(goals[j, 0]), float(goals[j, 1]))
+    raise StageError(f"{stage.source}: the free space cannot hold a start and a goal (a start needs "
+                     f"{START_STATIC_MARGIN} m to walls and boxes and {START_MOVER_MARGIN} m to movers, a goal "
+                     f"{START_STATIC_MARGIN} m to walls and boxes and {MIN_GOAL_DISTANCE} m to the start)")
 
 
 def load_stage(stage: str | Path | Stage) -> Stage:

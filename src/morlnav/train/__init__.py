@@ -1,7 +1,7 @@
-"""Training: configs and presets (:mod:`.config`), the compiled loop (:mod:`.loop`), runs on
-disk with logs, checkpoints and resume (:mod:`.runner`)."""
+"""Training: the compiled loop (:mod:`.loop`) and runs trained into their directories
+(:mod:`.runner`). Configs and run directories are :mod:`morlnav.runs`'s."""
 
-from morlnav.train.config import ConfigError, RunConfig, build_config
-from morlnav.train.runner import load_policy, train
+from morlnav.runs.config import ConfigError, RunConfig, build_config
+from morlnav.train.runner import Snapshot, Trainer, train
 
-__all__ = ["ConfigError", "RunConfig", "build_config", "load_policy", "train"]
+__all__ = ["ConfigError", "RunConfig", "Snapshot", "Trainer", "build_config", "train"]

@@ -1,0 +1,205 @@
+"""The run directory: policy files (round trip for every algorithm, eval with only policy
+files, missing or corrupt ones), and run directories written by an earlier morlnav
+(``tests/fixtures/legacy_runs``, made at commit 7f52080) that still evaluate, plot,
+compare and resume to exactly what that version produced."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shutil
+import warnings
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from morlnav import api
+from morlnav.agents import ALGORITHMS, with_preference
+from morlnav.cli.main import app
+from morlnav.evaluate.compare import write_compare_csv
+from morlnav.runs import CheckpointError, RunWarning, load_policy, read_config
+from morlnav.runs import checkpoint as ckpt
+from morlnav.runs.policy import read_policy
+from morlnav.train.runner import Trainer
+
+LEGACY = Path(__file__).parent / "fixtures" / "legacy_runs"
+TINY = {"agent.hidden": [8, 8], "agent.buffer_size": 200, "agent.batch_size": 8, "agent.warmup_steps": 30,
+        "env.timeout": 3.0, "train.tensorboard": False, "train.checkpoint_every": 2, "train.chunk_steps": 32,
+        "train.pareto_every": 0}
+cli = CliRunner()
+
+
+def rows_of(path: Path, drop=("wall_seconds",)) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+def greedy(agent, policy_params, obs):
+    return np.asarray(jax.vmap(lambda p: jax.vmap(lambda o: agent.greedy(p, o))(obs))(policy_params))
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    """Every registered algorithm, 4 episodes x 2 seeds on stage static."""
+    root = tmp_path_factory.mktemp("tiny")
+    runs = {}
+    for algo in ("dqn", "ddpg", "td3", "mo-td3", "mo-ddpg", "envelope-dqn"):
+        cfg = api.build_config(algo, "static", episodes=4, seeds=[0, 1], settings=TINY)
+        runs[algo] = (cfg, api.train(cfg, root / algo, progress=False))
+    return runs
+
+
+@pytest.mark.parametrize("algo", ["dqn", "ddpg", "td3", "mo-td3", "mo-ddpg", "envelope-dqn"])
+def test_policy_file_acts_as_the_trained_agent(tiny_runs, algo):
+    cfg, run = tiny_runs[algo]
+    policy_file = run / "policies" / "policy-00000004.npz"
+    assert policy_file.stat().st_size < 100_000 < (run / "checkpoints" / "ckpt-00000004.npz").stat().st_size
+    record = ckpt.latest(run / "checkpoints")
+    assert record["policy"] == policy_file.name and record["policy_sha256"] == ckpt.sha256(policy_file)
+
+    trainer = Trainer.build(cfg)
+    carry, _ = trainer.load(run / "checkpoints")
+    expected_params = trainer.policy_params(carry)
+    loaded_cfg, agent, params = load_policy(run)
+    assert loaded_cfg == cfg and agent.name == algo
+    obs = np.asarray(carry.run.replay.obs[0, :32])
+    if ALGORITHMS[algo].multi_objective:
+        for w in ((0.25, 0.25, 0.25, 0.25), (0.1, 0.7, 0.1, 0.1)):
+            np.testing.assert_array_equal(greedy(agent, with_preference(params, w), obs),
+                                          greedy(trainer.agent, with_preference(expected_params, w), obs))
+    else:
+        np.testing.assert_array_equal(greedy(agent, params, obs), greedy(trainer.agent, expected_params, obs))
+    meta_cfg, _, _ = read_policy(policy_file)
+    assert meta_cfg.episodes == 4
+
+
+def test_policy_file_says_how_to_act(tiny_runs):
+    import numpy as onp
+
+    for algo, kind, dim in (("dqn", "discrete", 0), ("mo-td3", "continuous", 4)):
+        with onp.load(tiny_runs[algo][1] / "policies" / "policy-00000004.npz") as data:
+            meta = json.loads(str(data["__policy__"]))
+        assert meta["format"] == 1 and meta["algo"] == algo and meta["observation_size"] == 44
+        assert meta["actions"]["kind"] == kind and meta["preference_dim"] == dim
+        assert meta["actions"]["v_max"] == 0.22 and meta["actions"]["w_max"] == 2.0
+        assert len(meta["actions"].get("table", [0] * 5)) == 5
+        assert meta["config"]["agent"]["hidden"] == [8, 8] and meta["seeds"] == [0, 1]
+
+
+def test_eval_works_with_only_the_policy_files(tiny_runs, tmp_path):
+    _, run = tiny_runs["td3"]
+    before = api.evaluate_run(run, episodes=3)
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    shutil.rmtree(copy / "checkpoints")
+    after = api.evaluate_run(copy, episodes=3)
+    assert after["per_seed"] == before["per_seed"] and after["run"]["episodes_trained"] == 4
+    res = cli.invoke(app, ["eval", str(copy), "--episodes", "2"])
+    assert res.exit_code == 0, res.output
+
+
+def test_missing_or_corrupt_policy_file_falls_back_to_the_checkpoint_saying_so(tiny_runs, tmp_path):
+    _, run = tiny_runs["ddpg"]
+    before = api.evaluate_run(run, episodes=2)
+    for damage in ("missing", "corrupt"):
+        copy = tmp_path / damage
+        shutil.copytree(run, copy)
+        policy_file = copy / "policies" / "policy-00000004.npz"
+        if damage == "missing":
+            policy_file.unlink()
+        else:
+            policy_file.write_bytes(policy_file.read_bytes()[:200])
+        with pytest.warns(RunWarning, match=f"{policy_file.name}.*{damage}.*ckpt-00000004.npz instead"):
+            after = api.evaluate_run(copy, episodes=2)
+        assert after["per_seed"] == before["per_seed"]
+        res = cli.invoke(app, ["eval", str(copy), "--episodes", "2"])
+        assert res.exit_code == 0, res.output
+        warning = [line for line in res.stderr.splitlines() if line.startswith("warning:")]
+        assert len(warning) == 1 and policy_file.name in warning[0]
+        # with the checkpoints gone too, the newest policy file there is the policy: a corrupt one
+        # is one error naming it; without it, the older one kept beside it answers
+        shutil.rmtree(copy / "checkpoints")
+        res = cli.invoke(app, ["eval", str(copy), "--episodes", "2", "--json", str(copy / "e.json")])
+        if damage == "corrupt":
+            assert res.exit_code == 2 and policy_file.name in res.stderr, res.output
+        else:
+            assert res.exit_code == 0, res.output
+            assert json.loads((copy / "e.json").read_text())["run"]["episodes_trained"] == 2
+
+
+def test_a_corrupt_policy_file_with_no_checkpoint_is_an_error(tiny_runs, tmp_path):
+    _, run = tiny_runs["dqn"]
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    policy_file = copy / "policies" / "policy-00000004.npz"
+    policy_file.write_bytes(b"not a zip")
+    (copy / "checkpoints" / "ckpt-00000004.npz").write_bytes(b"not a zip either")
+    with pytest.raises(CheckpointError, match=policy_file.name) as info:
+        load_policy(copy)
+    assert "ckpt-00000004.npz" in str(info.value) and len(str(info.value).splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------- runs of an earlier morlnav
+
+
+@pytest.fixture
+def legacy(tmp_path):
+    copy = tmp_path / "legacy"
+    shutil.copytree(LEGACY, copy)
+    return copy
+
+
+LEGACY_RUNS = ("td3", "dqn", "mo-td3")
+
+
+def test_legacy_runs_have_no_policy_files_and_evaluate_as_before(legacy):
+    for name in LEGACY_RUNS:
+        run = legacy / name
+        assert not (run / "policies").exists()
+        weights = (0.1, 0.7, 0.1, 0.1) if name.startswith("mo-") else None
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RunWarning)  # an earlier run is not a damaged one: no warning
+            summary = api.evaluate_run(run, episodes=6, weights=weights)
+        expected = json.loads((legacy / "expected" / f"{name}_eval.json").read_text())
+        got = json.loads(json.dumps(summary))
+        got["run"].pop("dir")
+        assert got.pop("seeds") == expected["run"]["seeds"]
+        assert got == expected
+
+
+def test_legacy_runs_resume_to_what_a_straight_run_gave(legacy):
+    for name in LEGACY_RUNS:
+        run = legacy / name
+        cfg = read_config(run)
+        assert cfg.stage_sha256 is None and cfg.episodes == 4  # written before stage hashes
+        api.train(dataclasses.replace(cfg, episodes=8), run, resume=True, progress=False)
+        assert rows_of(run / "episodes.csv") == rows_of(legacy / "expected" / f"{name}_8_episodes.csv")
+        if name == "mo-td3":
+            assert rows_of(run / "pareto.csv") == rows_of(legacy / "expected" / "mo-td3_8_pareto.csv")
+        assert (run / "policies" / "policy-00000008.npz").is_file()  # it has one now
+        assert read_config(run).stage_sha256 is not None
+
+
+def test_legacy_runs_plot_and_compare_as_before(legacy, tmp_path):
+    runs = [legacy / name for name in LEGACY_RUNS]
+    out = tmp_path / "plot"
+    api.plot_runs(runs, out, window=2)
+    for expected in sorted((legacy / "expected" / "plot").glob("*.csv")):
+        got = rows_of(out / expected.name, drop=("run",))
+        want = rows_of(expected, drop=("run",))
+        assert got == want, expected.name
+    result = api.compare_runs(runs, episodes=4, stage="B")
+    write_compare_csv(result, tmp_path / "compare.csv")
+    got = rows_of(tmp_path / "compare.csv", drop=("run",))
+    want = rows_of(legacy / "expected" / "compare.csv", drop=("run",))
+    assert got == want
+
+
+def test_legacy_run_policy_comes_from_its_checkpoint_without_reading_the_replay(legacy):
+    cfg, agent, params = load_policy(legacy / "td3")
+    assert cfg.episodes == 4 and agent.name == "td3"
+    assert jax.tree_util.tree_leaves(params)[0].shape[0] == 2  # two seeds
