@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import morlnav
+from morlnav.envs.dispatch import prefer_synchronous_dispatch
 from morlnav.sim import core
 from morlnav.sim.params import make_params
 
@@ -107,9 +108,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000, help="steps for the single-env figures")
     ap.add_argument("--no-irsim", action="store_true")
     args = ap.parse_args()
+    # The single env runs faster with synchronous CPU dispatch, which JAX reads when it starts:
+    # ask for it before anything below starts JAX (a NavEnv does the same when it is made first).
+    sync = prefer_synchronous_dispatch()
 
     print(f"morlnav env throughput, stage {args.stage}; jax {jax.__version__} on {jax.devices()[0].platform}; "
-          f"{os.cpu_count()} CPUs ({platform.processor() or platform.machine()}); median of {args.repeats}")
+          f"{os.cpu_count()} CPUs ({platform.processor() or platform.machine()}); median of {args.repeats}; "
+          f"synchronous dispatch {'on' if sync else 'off'}")
     rows = []
     gym_rate = gymnasium_env_rate(args.stage, args.steps, args.repeats)
     rows.append(("Gymnasium env (gym.make, 1 env)", gym_rate))

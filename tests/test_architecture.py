@@ -265,3 +265,11 @@ def test_a_toy_algorithm_registered_from_tests_trains_and_evaluates(toy, tmp_pat
     res = CliRunner().invoke(app, ["eval", str(tmp_path / "cli"), "--episodes", "2"])
     assert res.exit_code == 0, res.output
     assert "seed 0" in res.stdout and "seed 1" in res.stdout
+
+
+def test_the_training_loop_reads_in_short_functions():
+    tree = ast.parse((SRC / "train" / "loop.py").read_text())
+    lengths = {n.name: n.end_lineno - n.lineno + 1 for n in ast.walk(tree)
+               if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)}
+    assert {"act", "update_agents", "end_step", "freeze", "make_step"} <= set(lengths)
+    assert max(lengths.values()) <= 60, lengths

@@ -87,7 +87,9 @@ def check_weights(values, what: str = "weights") -> np.ndarray:
         raise PreferenceError(f"{what} must be finite numbers (no NaN or inf); got {values!r}")
     if np.any(w < 0):
         raise PreferenceError(f"{what} must be >= 0; got {values!r}")
-    if not np.isfinite(w.sum()):
+    with np.errstate(over="ignore"):
+        total = w.sum()
+    if not np.isfinite(total):
         raise PreferenceError(f"{what} are too large to normalise (their sum overflows); got {values!r}")
     if not w.sum() > 0:
         raise PreferenceError(f"{what} must not all be zero (they are normalised to sum to 1); got {values!r}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rich.markup import escape
 from rich.table import Table
 
 from morlnav.agents import with_preference
@@ -82,13 +83,13 @@ def _label(row) -> str:
 def format_compare_table(result: dict) -> Table:
     table = Table(title=f"Comparison on stage {result['stage']}: {result['episodes']} suite episodes per seed, "
                         "mean ± 95% CI over seeds")
-    table.add_column("agent")
+    table.add_column("agent", no_wrap=True)
     table.add_column("episodes", justify="right")
     table.add_column("seeds", justify="right")
     for _, label, _ in COLUMNS:
         table.add_column(label, justify="right")
     for row in result["rows"]:
-        table.add_row(_label(row), str(row["episodes_trained"]), str(len(row["seeds"])),
+        table.add_row(escape(_label(row)), str(row["episodes_trained"]), str(len(row["seeds"])),
                       *(format_mean_ci(row["across_seeds"][k], pct, 1 if pct else 2) for k, _, pct in COLUMNS))
     return table
 

@@ -3,7 +3,7 @@
 For each preference ``w`` of a fixed set (:func:`~morlnav.agents.preferences.weight_grid`),
 the policy conditioned on ``w`` runs the stage's evaluation suite (the same episodes for
 every preference and seed); its **vector return** is the mean over episodes of the
-undiscounted component returns, in raw SPEC units. Per seed, the vectors of all
+undiscounted component returns, in raw reward units (docs/WORLD.md). Per seed, the vectors of all
 preferences form that seed's set of points; from it:
 
 - the **non-dominated** points (maximisation in all four objectives; moocore's filter);

@@ -81,7 +81,8 @@ class RunLock:
     """The run directory's write lock (``DIR/.lock``, an OS file lock through ``filelock``),
     held for the life of a training process; the holder writes who it is into the lock
     file, so that a second process refuses naming it. The lock goes with the process
-    (even on SIGKILL); the file is removed on release."""
+    (even on SIGKILL, which leaves the file for the next holder to take over); the file is
+    removed on release."""
 
     def __init__(self, run_dir: str | Path):
         self.run_dir = Path(run_dir)
@@ -109,6 +110,9 @@ class RunLock:
         return self
 
     def __exit__(self, *exc) -> None:
+        # Removed while still held (filelock's acquire retries on a file unlinked under it), so
+        # that a finished run leaves no lock file behind.
+        self.path.unlink(missing_ok=True)
         self._lock.release()
 
 

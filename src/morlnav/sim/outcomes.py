@@ -8,7 +8,3 @@ TIMEOUT = 4
 
 OUTCOME_NAMES = ("NONE", "SUCCESS", "COLLISION_WALL", "COLLISION_OBSTACLE", "TIMEOUT")
 
-
-def outcome_name(code: int) -> str:
-    """The string name of an outcome code."""
-    return OUTCOME_NAMES[int(code)]

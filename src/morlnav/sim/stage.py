@@ -212,15 +212,18 @@ def free_start_goal(stage: Stage) -> tuple[tuple[float, float], tuple[float, flo
                          f"a start {START_STATIC_MARGIN} m from its walls")
     axis = np.arange(-half, half + 1e-9, FREE_SPACE_GRID)
     pts = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    goal_ok = _static_clearance(pts, stage) >= START_STATIC_MARGIN - 1e-9
+    clear = _static_clearance(pts, stage)
+    goal_ok = clear >= START_STATIC_MARGIN - 1e-9
     start_ok = goal_ok.copy()
     for m in stage.movers:
         start_ok &= np.linalg.norm(pts - np.asarray(m.position(0.0)), axis=1) - m.radius >= START_MOVER_MARGIN
-    goals = pts[goal_ok]
-    for start in pts[start_ok]:  # nearly always the first start has a goal far enough away
-        dist = np.linalg.norm(goals - start, axis=1)
-        j = int(np.argmax(dist))
-        if dist[j] >= MIN_GOAL_DISTANCE:
+    goals, goal_clear = pts[goal_ok], clear[goal_ok]
+    # The pair with the most room: starts by clearance, then the roomiest goal far enough away.
+    for i in np.argsort(-clear[start_ok], kind="stable"):
+        start = pts[start_ok][i]
+        far = np.linalg.norm(goals - start, axis=1) >= MIN_GOAL_DISTANCE
+        if far.any():
+            j = int(np.argmax(np.where(far, goal_clear, -np.inf)))
             return (float(start[0]), float(start[1])), (float(goals[j, 0]), float(goals[j, 1]))
     raise StageError(f"{stage.source}: the free space cannot hold a start and a goal (a start needs "
                      f"{START_STATIC_MARGIN} m to walls and boxes and {START_MOVER_MARGIN} m to movers, a goal "
