@@ -226,7 +226,7 @@ def make_toy(cfg: ToySettings) -> Agent:
 
 @pytest.fixture
 def toy():
-    register(Algorithm("toy", make_toy, ToySettings, summary="imitates its best transitions"))
+    register(Algorithm("toy", make_toy, ToySettings))
     yield "toy"
     unregister("toy")
 

@@ -144,8 +144,7 @@ class Algorithm:
     - ``settings``: its settings dataclass (an :class:`AgentSettings` subclass, fields made
       with :func:`morlnav.settings.setting`);
     - ``extends``: the algorithm whose preset sections apply first (``td3`` for ``mo-td3``);
-    - ``multi_objective``: learns the vector reward with one preference-conditioned model;
-    - ``summary``: one line for help texts.
+    - ``multi_objective``: learns the vector reward with one preference-conditioned model.
     """
 
     name: str
@@ -153,4 +152,3 @@ class Algorithm:
     settings: type = AgentSettings
     extends: str | None = None
     multi_objective: bool = False
-    summary: str = ""

@@ -99,4 +99,4 @@ def make(cfg: DDPGSettings) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("ddpg", make, DDPGSettings, summary="deterministic actor, one critic (scalar reward)")
+ALGORITHM = Algorithm("ddpg", make, DDPGSettings)

@@ -114,4 +114,4 @@ def make(cfg: DQNSettings) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("dqn", make, DQNSettings, summary="Q-network over the five discrete actions (scalar reward)")
+ALGORITHM = Algorithm("dqn", make, DQNSettings)

@@ -150,5 +150,4 @@ def make(cfg: EnvelopeSettings) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("envelope-dqn", make, EnvelopeSettings, extends="dqn", multi_objective=True,
-                      summary="Envelope Q-learning over the five discrete actions (vector reward)")
+ALGORITHM = Algorithm("envelope-dqn", make, EnvelopeSettings, extends="dqn", multi_objective=True)

@@ -111,5 +111,4 @@ def make(cfg: MODDPGSettings) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("mo-ddpg", make, MODDPGSettings, extends="ddpg", multi_objective=True,
-                      summary="DDPG conditioned on the preference (vector reward)")
+ALGORITHM = Algorithm("mo-ddpg", make, MODDPGSettings, extends="ddpg", multi_objective=True)

@@ -128,5 +128,4 @@ def make(cfg: MOTD3Settings) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("mo-td3", make, MOTD3Settings, extends="td3", multi_objective=True,
-                      summary="TD3 conditioned on the preference (vector reward)")
+ALGORITHM = Algorithm("mo-td3", make, MOTD3Settings, extends="td3", multi_objective=True)

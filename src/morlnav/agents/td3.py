@@ -128,4 +128,4 @@ def make(cfg: TD3Settings) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("td3", make, TD3Settings, summary="twin critics, smoothed targets, delayed actor (scalar reward)")
+ALGORITHM = Algorithm("td3", make, TD3Settings)

@@ -43,11 +43,12 @@ def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, e
     mean_front = mean_points(front)
     others = []
     names = run_names(against)
+    algos = [read_config(d).algo for d in against]
     for d in against:
         s = evaluate_run(d, episodes, stage=stage)
         vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
         label = s["run"]["algo"] + (" @ balanced" if "preference" in s else "")
-        if sum(read_config(x).algo == s["run"]["algo"] for x in against) > 1:
+        if algos.count(s["run"]["algo"]) > 1:
             label += f" [{names[str(d)]}]"  # two runs of one algorithm: told apart by their directories
         others.append({"run": str(d), "label": label, "vector_return": vec,
                        "success_rate": s["across_seeds"]["success_rate"],

@@ -97,7 +97,8 @@ def latest(ckpt_dir: Path) -> dict[str, Any] | None:
     return record
 
 
-def _episodes_of(path: Path) -> int | None:
+def episodes_of(path: Path) -> int | None:
+    """The episode count in a ``ckpt-E.npz`` / ``policy-E.npz`` file name (None if it has none)."""
     try:
         return int(path.stem.split("-", 1)[1])
     except (IndexError, ValueError):
@@ -115,7 +116,7 @@ def verify(path: Path) -> dict[str, Any]:
             inner = json.loads(str(data[RECORD_KEY])) if RECORD_KEY in data.files else None
     except Exception as exc:
         raise CheckpointError(f"checkpoint {path} cannot be read ({exc!r})") from exc
-    record = inner or {"file": path.name, "episodes": _episodes_of(path)}
+    record = inner or {"file": path.name, "episodes": episodes_of(path)}
     if record.get("episodes") is None:
         raise CheckpointError(f"checkpoint {path} does not say how many episodes it holds")
     return {**record, "file": path.name, "sha256": _sha256(path)}
@@ -131,7 +132,7 @@ def recover(ckpt_dir: Path, before: int | None = None) -> tuple[dict[str, Any] |
     episodes, if given), and the names of the newer ones that did not verify."""
     bad = []
     for path in candidates(ckpt_dir):
-        episodes = _episodes_of(path)
+        episodes = episodes_of(path)
         if before is not None and (episodes is None or episodes > before):
             continue
         try:

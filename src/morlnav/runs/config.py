@@ -110,10 +110,6 @@ def section_classes(algo: str) -> dict[str, type]:
     return {"env": EnvConfig, "agent": get_algorithm(algo).settings, "train": TrainConfig}
 
 
-def is_multi_objective(algo: str) -> bool:
-    return get_algorithm(algo).multi_objective
-
-
 def all_keys(algo: str) -> list[str]:
     """Every ``section.key`` that ``algo`` takes."""
     return [f"{s}.{k}" for s, cls in section_classes(algo).items() for k in field_types(cls)]
@@ -340,5 +336,5 @@ def params_of(e: EnvConfig, stage: str | None = None):
 __all__ = ["MAX_SEED", "MAX_SUITE_EPISODES", "PRESETS", "ConfigError", "EnvConfig", "RunConfig", "TrainConfig",
            "algorithms_with", "all_keys", "apply_settings", "build_config", "check_suite_size",
            "config_diff", "config_from_dict", "current_stage_digest", "env_params", "grid_size",
-           "is_multi_objective", "load_preset", "params_of", "parse_set", "resolve_stage", "section_classes",
+           "load_preset", "params_of", "parse_set", "resolve_stage", "section_classes",
            "stage_digest"]

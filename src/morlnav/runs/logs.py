@@ -77,24 +77,28 @@ def truncate_log(path: Path, episodes: int) -> None:
     write_csv(path, header, [r for r in body if int(r[i]) <= episodes], durable=True)
 
 
-def logged_episodes(path: Path, seeds: tuple[int, ...]) -> int:
-    """The largest ``E`` such that every seed has a complete row for each of episodes ``1..E``."""
+def _seed_episodes(path: Path) -> set[tuple[int, int]]:
+    """The ``(seed, episode)`` of every complete row of a log (none if it is missing)."""
     if not path.exists():
-        return 0
+        return set()
     header, body = read_log(path)
     if "episode" not in header or "seed" not in header:
-        return 0
+        return set()
     i_seed, i_ep = header.index("seed"), header.index("episode")
-    have: dict[int, set[int]] = {s: set() for s in seeds}
+    have = set()
     for r in body:
         try:
-            seed, ep = int(r[i_seed]), int(r[i_ep])
+            have.add((int(r[i_seed]), int(r[i_ep])))
         except ValueError:
             continue
-        if seed in have:
-            have[seed].add(ep)
+    return have
+
+
+def logged_episodes(path: Path, seeds: tuple[int, ...]) -> int:
+    """The largest ``E`` such that every seed has a complete row for each of episodes ``1..E``."""
+    have = _seed_episodes(path)
     done = 0
-    while all(done + 1 in eps for eps in have.values()):
+    while all((s, done + 1) in have for s in seeds):
         done += 1
     return done
 
@@ -104,16 +108,7 @@ def evaluated_episodes(path: Path, seeds: tuple[int, ...], every: int, upto: int
     seed's row at each multiple ``<= E``."""
     if every <= 0:
         return upto
-    have: set[tuple[int, int]] = set()
-    if path.exists():
-        header, body = read_log(path)
-        if "episode" in header and "seed" in header:
-            i_seed, i_ep = header.index("seed"), header.index("episode")
-            for r in body:
-                try:
-                    have.add((int(r[i_seed]), int(r[i_ep])))
-                except ValueError:
-                    continue
+    have = _seed_episodes(path)
     done = 0
     while done + every <= upto and all((s, done + every) in have for s in seeds):
         done += every

@@ -96,18 +96,11 @@ def prune_policies(run_dir: Path, *, keep: int | None = None, newest: str | None
     files = sorted(folder.glob("policy-*.npz"))
     doomed = []
     if after is not None:
-        doomed += [p for p in files if _episodes_of(p) is None or _episodes_of(p) > after]
+        doomed += [p for p in files if ckpt.episodes_of(p) is None or ckpt.episodes_of(p) > after]
     if keep is not None and keep > 0:
         doomed += [p for p in files[:-keep] if p.name != newest]
     for p in {*doomed, *stale_temporaries(folder)}:
         p.unlink(missing_ok=True)
-
-
-def _episodes_of(path: Path) -> int | None:
-    try:
-        return int(path.stem.split("-", 1)[1])
-    except (IndexError, ValueError):
-        return None
 
 
 def read_policy(path: Path, sha256: str | None = None):
