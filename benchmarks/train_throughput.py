@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import morlnav
 from morlnav.agents import AgentSettings, make_agent
 from morlnav.agents import replay as rb
+from morlnav.runs.config import build_config
 from morlnav.sim.core import OBS_SIZE
 from morlnav.train import loop
 
@@ -88,20 +89,44 @@ def update_rate(algo: str, cfg: AgentSettings, repeats: int, n_updates: int = 20
     return n_updates / _median_time(run, repeats), flops
 
 
-def loop_rate(algo: str, cfg: AgentSettings, seeds: int, repeats: int, steps: int = 500, updates: bool = True):
-    """Environment steps per second (all seeds together) of the training loop after warm-up."""
-    cfg = dataclasses.replace(cfg, warmup_steps=0 if updates else 10**9, buffer_size=20_000)
+def loop_rate(algo: str, cfg: AgentSettings, seeds: int, repeats: int, steps: int = 500, updates: bool = True,
+              num_envs: int = 1):
+    """Environment steps per second (all seeds and environments together) of the training
+    loop after warm-up."""
+    cfg = dataclasses.replace(cfg, warmup_steps=0 if updates else 10**9, buffer_size=max(20_000, 4 * num_envs))
     agent = make_agent(algo, cfg)
     params = morlnav.make_params("B")
-    init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, cfg, params, s)))
-    chunk = loop.make_chunk(agent, cfg, params, steps)
+    init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, cfg, params, s, num_envs)))
+    chunk = loop.make_chunk(agent, cfg, params, steps, num_envs=num_envs)
     box = [init(jnp.arange(seeds))]
 
     def run():
         box[0], rec = chunk(box[0], jnp.int32(10**9))
         jax.block_until_ready(box[0])
 
-    return steps * seeds / _median_time(run, repeats)
+    return steps * seeds * num_envs / _median_time(run, repeats)
+
+
+def many_envs(args) -> None:
+    """The loop with E environments per seed at the tuned preset's update ratio."""
+    print("\nE environments per seed, tuned settings (one seed, stage B): env steps/s per seed and env share")
+    print(f"{'algo':5} {'E':>4} {'train_every':>11} {'grad_steps':>10} {'upd/transition':>14} {'env st/s':>9} "
+          f"{'env share':>9} {'vs E=1, 1 upd/step':>18}")
+    for algo in args.algos.split(","):
+        tuned = build_config(algo, "B", preset="tuned").agent
+        base = dataclasses.replace(tuned, train_every=1, gradient_steps=1)
+        steps_e1 = max(100, args.loop_steps // 4)
+        ref = loop_rate(algo, base, 1, args.repeats, steps=steps_e1)
+        print(f"{algo:5} {1:4d} {1:11d} {1:10d} {1.0:14.3f} {ref:9.0f} {'':>9} {1.0:17.2f}x", flush=True)
+        for e in (int(x) for x in args.envs.split(",")):
+            cfg = dataclasses.replace(tuned, train_every=tuned.train_every * e // args.tuned_envs or 1) \
+                if args.scale_ratio else tuned
+            n_steps = max(20, args.loop_steps // e)
+            with_updates = loop_rate(algo, cfg, 1, args.repeats, steps=n_steps, num_envs=e)
+            without = loop_rate(algo, cfg, 1, args.repeats, steps=n_steps, updates=False, num_envs=e)
+            print(f"{algo:5} {e:4d} {cfg.train_every:11d} {cfg.gradient_steps:10d} "
+                  f"{cfg.gradient_steps / cfg.train_every:14.3f} {with_updates:9.0f} {with_updates / without:9.1%} "
+                  f"{with_updates / ref:17.2f}x", flush=True)
 
 
 def main() -> None:
@@ -109,7 +134,15 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--algos", default="td3,ddpg,dqn")
     ap.add_argument("--sizes", default="512,256")
+    ap.add_argument("--envs", default="1,4,16,64", help="environments per seed for the many-env table")
+    ap.add_argument("--loop-steps", type=int, default=2000, help="transitions per timed many-env chunk")
+    ap.add_argument("--tuned-envs", type=int, default=16, help="the E the tuned ratio was set for")
+    ap.add_argument("--scale-ratio", action="store_true", help="keep updates per *step* (not per transition)")
+    ap.add_argument("--only-envs", action="store_true", help="only the many-env table")
     args = ap.parse_args()
+    if args.only_envs:
+        many_envs(args)
+        return
     print(f"machine: {platform.machine()} {platform.processor() or ''}, jax {jax.__version__}, "
           f"devices {jax.devices()}, {time.strftime('%Y-%m-%d')}")
     peak = peak_matmul_gflops(args.repeats)
@@ -129,6 +162,7 @@ def main() -> None:
                   f"{with_updates:9.0f} {share:9.1%} {vmap4:15.0f}", flush=True)
     print("ratio = updates/s over the FLOP-bound rate; env share = time of the loop without updates "
           "over the loop with them (acting, simulating, storing, resetting).")
+    many_envs(args)
 
 
 if __name__ == "__main__":

@@ -6,18 +6,23 @@ Stable-Baselines3 and torch are not dependencies of morlnav; install them yourse
     python examples/sb3_ppo.py --timesteps 20000
 
 Checks both action spaces with SB3's ``check_env``, trains PPO on ``morlnav/StageEmpty-v0``,
-evaluates it, and (unless ``--dqn-timesteps 0``) trains DQN briefly on the discrete id.
+evaluates it (SB3's ``evaluate_policy``, then morlnav's fixed suite, the episodes morlnav's
+own agents are scored on), and (unless ``--dqn-timesteps 0``) trains DQN briefly on the
+discrete id.
 """
 
 import argparse
 
 import gymnasium as gym
+import rich
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
 import morlnav  # noqa: F401  (registers the ids)
+from morlnav.evaluate import evaluate_policy as evaluate_on_suite
+from morlnav.evaluate import format_table
 
 CONTINUOUS, DISCRETE = "morlnav/StageEmpty-v0", "morlnav/StageEmpty-Discrete-v0"
 
@@ -53,6 +58,7 @@ def main() -> None:
     ppo = PPO("MlpPolicy", make_vec_env(CONTINUOUS, n_envs=4, seed=args.seed), seed=args.seed, verbose=0)
     ppo.learn(total_timesteps=args.timesteps)
     evaluate(ppo, CONTINUOUS, args.episodes, args.seed)
+    rich.print(format_table(evaluate_on_suite(ppo, "empty", episodes=args.episodes)))  # morlnav's suite
 
     if args.dqn_timesteps > 0:
         dqn = DQN("MlpPolicy", make_vec_env(DISCRETE, n_envs=1, seed=args.seed), seed=args.seed,

@@ -18,7 +18,9 @@ from morlnav.evaluate.run import evaluate_run
 from morlnav.evaluate.suite import evaluate
 from morlnav.runs.config import build_config, env_params
 
+# One environment and one update per step: the most updates per episode, for a small budget.
 SETTINGS = {"agent.hidden": [32, 32], "agent.warmup_steps": 1000, "agent.buffer_size": 20000,
+            "train.num_envs": 1, "agent.train_every": 1,
             "env.timeout": 20.0, "train.tensorboard": False, "train.checkpoint_every": 250}
 
 

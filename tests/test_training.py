@@ -38,7 +38,10 @@ from morlnav.train.runner import Trainer, train
 cli = CliRunner()
 
 TD3_STAGE = DQN_STAGE = "static"  # boxes: some episodes end in collisions, so episode lengths (and seeds) differ
+# One environment and one update per step: the loop as the paper runs it (tests/test_many_envs.py
+# covers train.num_envs > 1).
 BASE_SETTINGS = {"agent.hidden": [16, 16], "agent.warmup_steps": 100, "agent.batch_size": 16,
+                 "train.num_envs": 1, "agent.train_every": 1,
                  "train.checkpoint_every": 3, "train.chunk_steps": 64, "env.timeout": 5.0,
                  "train.tensorboard": False}
 # TD3: the buffer outlives the run (checkpoints save the filled rows only, loading pads with
@@ -274,21 +277,13 @@ def test_vmapped_seeds_match_single_seed_runs(dqn_pair, dqn_seed1, dqn_run):
 # ----------------------------------------------------------------------------- 3. SIGKILL
 
 
-def test_sigkill_then_resume_loses_and_duplicates_nothing(dqn_pair, compile_cache, tmp_path):
-    cfg, straight = dqn_pair
-    run_dir = tmp_path / "run"
-    code = textwrap.dedent(f"""
-        from morlnav.runs.config import build_config
-        from morlnav.train.runner import train
-        cfg = build_config("dqn", {DQN_STAGE!r}, preset="tuned", episodes={cfg.episodes}, seeds=[0, 1],
-                           settings={DQN_SETTINGS!r})
-        train(cfg, {str(run_dir)!r}, progress=False)
-    """)
+def train_then_sigkill(code: str, run_dir: Path, kill_after: int, env: dict, tmp_path: Path) -> None:
+    """Run ``code`` (a training into ``run_dir``) in a subprocess; SIGKILL it as soon as its
+    checkpoint of ``kill_after`` episodes (or later) is written."""
     latest_path = run_dir / "checkpoints" / ckpt.LATEST
-    kill_after = 2 * cfg.train.checkpoint_every  # two checkpoints written (the older one pruned later)
     with open(tmp_path / "stderr.txt", "wb") as err:
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=err,
-                                env={**os.environ, **compile_cache})
+                                env={**os.environ, **env})
         try:
             deadline = time.monotonic() + 240
             while True:
@@ -301,13 +296,27 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(dqn_pair, compile_cach
                     episodes = 0
                 if episodes >= kill_after:
                     break
-                time.sleep(0.01)
+                time.sleep(0.005)
             os.kill(proc.pid, signal.SIGKILL)
             assert proc.wait(timeout=60) == -signal.SIGKILL
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+
+
+def test_sigkill_then_resume_loses_and_duplicates_nothing(dqn_pair, compile_cache, tmp_path):
+    cfg, straight = dqn_pair
+    run_dir = tmp_path / "run"
+    code = textwrap.dedent(f"""
+        from morlnav.runs.config import build_config
+        from morlnav.train.runner import train
+        cfg = build_config("dqn", {DQN_STAGE!r}, preset="tuned", episodes={cfg.episodes}, seeds=[0, 1],
+                           settings={DQN_SETTINGS!r})
+        train(cfg, {str(run_dir)!r}, progress=False)
+    """)
+    kill_after = 2 * cfg.train.checkpoint_every  # two checkpoints written (the older one pruned later)
+    train_then_sigkill(code, run_dir, kill_after, compile_cache, tmp_path)
     killed_at = ckpt.latest(run_dir / "checkpoints")["episodes"]
     assert kill_after <= killed_at < cfg.episodes
     assert len(read_rows(run_dir)) >= 2 * killed_at  # rows up to the checkpoint are on disk

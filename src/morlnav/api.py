@@ -9,13 +9,14 @@ evaluation from :mod:`morlnav.evaluate`, figures from :mod:`morlnav.report`).
     cfg = api.build_config("mo-td3", "B", episodes=400, seeds=[0, 1])
     api.train(cfg, "runs/mo-td3_B")
     api.evaluate_run("runs/mo-td3_B", weights="safety")
+    api.evaluate_policy(sb3_model, "B")  # any policy, on the same suite (morlnav.evaluate.external)
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from morlnav.evaluate import evaluate_front_run, evaluate_run, render_run, training_front
+from morlnav.evaluate import evaluate_front_run, evaluate_policy, evaluate_run, render_run, training_front
 from morlnav.evaluate.compare import compare_runs
 from morlnav.report.figures import plot_runs
 from morlnav.report.pareto_report import pareto_report
@@ -32,5 +33,6 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
                         progress_fn=progress_fn)
 
 
-__all__ = ["ConfigError", "RunConfig", "build_config", "compare_runs", "evaluate_front_run", "evaluate_run",
-           "load_policy", "pareto_report", "parse_set", "plot_runs", "read_config", "render_run", "train"]
+__all__ = ["ConfigError", "RunConfig", "build_config", "compare_runs", "evaluate_front_run", "evaluate_policy",
+           "evaluate_run", "load_policy", "pareto_report", "parse_set", "plot_runs", "read_config", "render_run",
+           "train"]

@@ -67,6 +67,10 @@ class Agent(NamedTuple):
     - ``objectives``: 1 (scalar reward) or ``N_OBJECTIVES`` (vector reward,
       preference-conditioned); ``preference(state) -> (N_OBJECTIVES,)``: the preference of
       the current episode (multi-objective).
+    - ``episode_state``: the names of the state's fields that belong to one episode of one
+      environment (exploration noise, the episode's preference). With several environments
+      per learner the loop keeps one copy of them per environment; ``update`` must not
+      read them.
     """
 
     name: str
@@ -81,6 +85,7 @@ class Agent(NamedTuple):
     greedy: Callable
     objectives: int = 1
     preference: Callable | None = None
+    episode_state: tuple[str, ...] = ()
 
 
 def optimiser(cfg: AgentSettings, lr: float | None = None) -> optax.GradientTransformation:

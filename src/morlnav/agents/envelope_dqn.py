@@ -147,6 +147,7 @@ def make(cfg: EnvelopeSettings) -> Agent:
         random_action=random_action, episode_start=episode_start, update=update,
         policy_params=lambda s: {"net": s.q, "w": s.w}, greedy=greedy,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
+        episode_state=("w",),
     )
 
 

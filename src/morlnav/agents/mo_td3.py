@@ -125,6 +125,7 @@ def make(cfg: MOTD3Settings) -> Agent:
         random_action=uniform_continuous, episode_start=noise.restart_with_preference, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
+        episode_state=("noise", "w"),
     )
 
 

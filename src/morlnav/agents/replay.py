@@ -39,28 +39,46 @@ def init(capacity: int, obs_dim: int, act_dim: int) -> Replay:
                   z((capacity, obs_dim)), z((capacity,)), jnp.int32(0), jnp.int32(0))
 
 
+ROW_FIELDS = ("obs", "action", "reward", "next_obs", "done")
+
+
+def _written(buf: Replay, put, rows, n: int, active) -> Replay:
+    """``buf`` with ``put(array, new_rows)`` applied to each row field and ``n`` rows counted."""
+    capacity = buf.obs.shape[0]
+    arrays = {f: put(getattr(buf, f), r) for f, r in zip(ROW_FIELDS, rows, strict=True)}
+    return Replay(
+        **arrays,
+        pos=jnp.where(active, (buf.pos + n) % capacity, buf.pos).astype(jnp.int32),
+        size=jnp.where(active, jnp.minimum(buf.size + n, capacity), buf.size).astype(jnp.int32),
+    )
+
+
 def add(buf: Replay, obs, action, reward, next_obs, done, active=True) -> Replay:
     """Write one transition at ``pos`` (overwriting the oldest when full).
 
     With ``active`` false the buffer is returned unchanged; the row is still written (with
     its old contents) so that no select over the whole buffer is needed under ``vmap``.
     """
-    capacity = buf.obs.shape[0]
     i = buf.pos
 
     def put(arr, row):
         row = jnp.where(active, jnp.asarray(row, arr.dtype), arr[i])
         return jax.lax.dynamic_update_index_in_dim(arr, row, i, 0)
 
-    return Replay(
-        obs=put(buf.obs, obs),
-        action=put(buf.action, action),
-        reward=put(buf.reward, reward),
-        next_obs=put(buf.next_obs, next_obs),
-        done=put(buf.done, done),
-        pos=jnp.where(active, (i + 1) % capacity, i).astype(jnp.int32),
-        size=jnp.where(active, jnp.minimum(buf.size + 1, capacity), buf.size).astype(jnp.int32),
-    )
+    return _written(buf, put, (obs, action, reward, next_obs, done), 1, active)
+
+
+def add_many(buf: Replay, obs, action, reward, next_obs, done, active=True) -> Replay:
+    """Write ``n`` transitions (leading axis ``n <= capacity``) at ``pos, pos + 1, ...`` (ring
+    order), as ``n`` calls of :func:`add` would; inactive, the rows are written back unchanged."""
+    n = obs.shape[0]
+    idx = (buf.pos + jnp.arange(n, dtype=jnp.int32)) % buf.obs.shape[0]
+
+    def put(arr, rows):
+        rows = jnp.where(active, jnp.asarray(rows, arr.dtype), arr[idx])
+        return arr.at[idx].set(rows, unique_indices=True)
+
+    return _written(buf, put, (obs, action, reward, next_obs, done), n, active)
 
 
 def sample(key, buf: Replay, batch_size: int) -> Batch:

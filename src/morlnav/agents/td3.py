@@ -125,6 +125,7 @@ def make(cfg: TD3Settings) -> Agent:
         name="td3", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
         random_action=uniform_continuous, episode_start=noise.restart,
         update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
+        episode_state=("noise",),
     )
 
 

@@ -380,7 +380,7 @@ def plot(
         console.print(f"wrote {escape(str(p))}")
 
 
-DEMO_EPISODES = 400
+DEMO_EPISODES = 1000  # ~2 minutes of training on 2 cores with the tuned preset (16 environments)
 DEMO_MARK = ".morlnav-demo"  # in --out: this folder is demo's, it may replace what is there
 
 

@@ -11,6 +11,13 @@ components(N_OBJECTIVES).
 
 Keys use :data:`morlnav.sim.core.PRNG_IMPL` (threefry2x32): it gives the same bits under
 ``vmap`` as without, so sub-env ``i`` of the vector env replays the single env seeded ``s + i``.
+
+Two key schemes. The *chain* (``reset_flat``, ``step_packed``): each call splits the key it
+is given and hands the first half back, so a seed fixes a sequence of episodes. The
+*episode key* (``episode_reset_flat``, ``episode_step_packed``), the evaluation suite's:
+an episode key is split once into a reset key and a noise key, and step ``t`` draws its
+LiDAR noise from ``fold_in(noise_key, t)`` (``t`` the state's step count before the step);
+the noise key is handed back unchanged.
 """
 
 from __future__ import annotations
@@ -85,7 +92,12 @@ def key_bits_from_seed(seed: int) -> np.ndarray:
     ``[0, 2**63)`` (``ValueError`` naming the range otherwise)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= MAX_ENV_SEED:
         raise ValueError(f"seed must be an integer in [0, 2**63 - 1]; got {seed!r}")
-    data = np.asarray(jax.random.key_data(jax.random.key(int(seed), impl=PRNG_IMPL)))
+    return key_bits_from_data(jax.random.key_data(jax.random.key(int(seed), impl=PRNG_IMPL)))
+
+
+def key_bits_from_data(data) -> np.ndarray:
+    """The float32 key encoding of a key's raw uint32 words (``jax.random.key_data``)."""
+    data = np.asarray(data, np.uint32)
     return np.concatenate([data & 0xFFFF, data >> 16]).astype(np.float32)
 
 
@@ -102,6 +114,29 @@ def _step_flat(params: EnvParams, key_bits, flat_state, action):
     state = unflatten_state(flat_state, params.n_movers)
     obs, new_state, reward, terminated, truncated, info = core.step(sub, state, action, params)
     return _pack(key, new_state, obs, reward, terminated, truncated, info)
+
+
+def _episode_reset_flat(params: EnvParams, episode_key_bits):
+    """The reset of an episode key (the suite's scheme): ``core.reset`` on the first half of
+    its split; the second half, the episode's noise key, is handed back."""
+    k_reset, k_noise = jax.random.split(_unkey(episode_key_bits))
+    obs, state = core.reset(k_reset, params)
+    info = core.reset_info(params, state)
+    zero = jnp.array(False)
+    return _pack(k_noise, state, obs, jnp.float32(0.0), zero, zero, info)
+
+
+def _episode_step_packed(params: EnvParams, packed):
+    """A step of an episode-key episode, noise key(K) | state(S) | action(2): the LiDAR noise
+    of step ``t`` (the state's step count) from ``fold_in(noise_key, t)``; the noise key is
+    handed back unchanged."""
+    k = key_size()
+    s = state_size(params.n_movers)
+    noise_key = _unkey(packed[:k])
+    state = unflatten_state(packed[k:k + s], params.n_movers)
+    sub = jax.random.fold_in(noise_key, state.steps.astype(jnp.uint32))
+    obs, new_state, reward, terminated, truncated, info = core.step(sub, state, packed[k + s:k + s + 2], params)
+    return _pack(noise_key, new_state, obs, reward, terminated, truncated, info)
 
 
 def _observe_flat(params: EnvParams, key_bits, flat_state):
@@ -125,6 +160,8 @@ def _step_packed(params: EnvParams, packed):
 reset_flat = jax.jit(_reset_flat)
 step_packed = jax.jit(_step_packed)
 observe_flat = jax.jit(_observe_flat)
+episode_reset_flat = jax.jit(_episode_reset_flat)
+episode_step_packed = jax.jit(_episode_step_packed)
 
 
 def _vector_step_flat(params: EnvParams, key_bits, flat_states, actions, needs_reset):

@@ -14,6 +14,10 @@ of the step) and ``reward_components`` (the vector reward, float32 ``(4,)``).
 
 Seeding: ``reset(seed=s)`` starts the environment's key chain from ``s``; a later
 ``reset()`` continues that chain, so one seed fixes a whole sequence of episodes.
+``reset(options={"episode_key": key})`` plays instead the episode of one key in the
+evaluation suite's scheme (:mod:`morlnav.evaluate.suite`): the start, goal, heading and
+mover phases from ``split(key)[0]``, the LiDAR noise of step ``t`` from
+``fold_in(split(key)[1], t)``; such an episode neither uses nor advances the key chain.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import gymnasium as gym
+import jax
 import numpy as np
 
 from morlnav.envs import jitted
@@ -136,6 +141,7 @@ class NavEnv(gym.Env):
         self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / dt))))
         self._layout = jitted.Layout(self.params.n_movers)
         self._key_bits: np.ndarray | None = None
+        self._noise_bits: np.ndarray | None = None  # the noise key of an episode_key episode
         self._flat_state: np.ndarray | None = None
         self._last_obs: np.ndarray | None = None
         self._window = None
@@ -146,7 +152,13 @@ class NavEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. ``options`` may fix ``start`` (x, y), ``goal`` (x, y),
-        ``heading`` (rad) and ``mover_phase`` (seconds, one per mover)."""
+        ``heading`` (rad) and ``mover_phase`` (seconds, one per mover); or, alone,
+        ``episode_key``: a JAX key (threefry2x32, or its raw ``uint32`` words ``(2,)``, e.g. a
+        row of :func:`morlnav.evaluate.suite.suite_keys`) whose episode is played as the
+        evaluation suite plays it: reset from ``split(key)[0]``, the LiDAR noise of step ``t``
+        from ``fold_in(split(key)[1], t)``. That episode neither uses nor advances the key
+        chain of ``seed``; the next reset without it continues the chain."""
+        episode_bits = self._episode_key_option(options) if options and "episode_key" in options else None
         if seed is not None:
             key_bits = jitted.key_bits_from_seed(seed)  # checks the seed first
         super().reset(seed=seed)
@@ -154,10 +166,14 @@ class NavEnv(gym.Env):
             self._key_bits = key_bits
         elif self._key_bits is None:
             self._key_bits = jitted.key_bits_from_seed(int(self.np_random.integers(2**31 - 1)))
-        out = np.asarray(jitted.reset_flat(self.params, self._key_bits))
-        if options:
-            out = self._reset_with_options(out, options)
-        obs, _, _, _, info = self._unpack(out)
+        if episode_bits is not None:
+            out = np.asarray(jitted.episode_reset_flat(self.params, episode_bits))
+        else:
+            out = np.asarray(jitted.reset_flat(self.params, self._key_bits))
+            if options:
+                out = self._reset_with_options(out, options)
+        self._noise_bits = None
+        obs, _, _, _, info = self._unpack(out, episode=episode_bits is not None)
         self._trail = [(float(self._flat_state[0]), float(self._flat_state[1]))]
         if self.render_mode == "human":
             self.render()
@@ -167,9 +183,13 @@ class NavEnv(gym.Env):
         if self._flat_state is None:
             raise RuntimeError("call reset() before step()")
         a = to_normalised_action(action, self.discrete)
-        packed = np.concatenate([self._key_bits, self._flat_state, a])
-        out = np.asarray(jitted.step_packed(self.params, packed))
-        obs, reward, terminated, truncated, info = self._unpack(out)
+        if self._noise_bits is not None:  # an episode_key episode
+            packed = np.concatenate([self._noise_bits, self._flat_state, a])
+            out = np.asarray(jitted.episode_step_packed(self.params, packed))
+        else:
+            packed = np.concatenate([self._key_bits, self._flat_state, a])
+            out = np.asarray(jitted.step_packed(self.params, packed))
+        obs, reward, terminated, truncated, info = self._unpack(out, episode=self._noise_bits is not None)
         if self.render_mode is not None:
             self._trail.append((float(self._flat_state[0]), float(self._flat_state[1])))
             if self.render_mode == "human":
@@ -214,8 +234,31 @@ class NavEnv(gym.Env):
             raise RuntimeError("call reset() first")
         return state_frame(self.params, self._flat_state, self._last_obs, size=size, trail=self._trail)
 
+    def _episode_key_option(self, options) -> np.ndarray:
+        """The ``episode_key`` reset option as the flat key encoding; ``ValueError`` naming
+        it if it is not a key, or if other options come with it."""
+        others = sorted(set(options) - {"episode_key"})
+        if others:
+            raise ValueError(f"reset option 'episode_key' fixes the whole episode; it cannot be combined "
+                             f"with {', '.join(map(repr, others))}")
+        value = options["episode_key"]
+        words = jitted.key_size() // 2
+        try:
+            if jax.dtypes.issubdtype(getattr(value, "dtype", None), jax.dtypes.prng_key):
+                value = jax.random.key_data(value)
+            data = np.asarray(value)
+        except (TypeError, ValueError):
+            data = None
+        if (data is None or data.shape != (words,) or not np.issubdtype(data.dtype, np.integer)
+                or (data < 0).any() or (data >= 2**32).any()):
+            brief = " ".join(repr(value).split())
+            brief = brief if len(brief) <= 80 else brief[:77] + "..."
+            raise ValueError(f"reset option 'episode_key' must be a JAX key or its {words} uint32 words "
+                             f"(a row of morlnav.evaluate.suite.suite_keys); got {brief}")
+        return jitted.key_bits_from_data(data)
+
     def _reset_with_options(self, out, options):
-        allowed = {"start", "goal", "heading", "mover_phase"}
+        allowed = {"start", "goal", "heading", "mover_phase", "episode_key"}
         unknown = sorted(set(options) - allowed)
         if unknown:
             raise ValueError(f"unknown reset option {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
@@ -243,9 +286,14 @@ class NavEnv(gym.Env):
                                  f"(centre ({cx:g}, {cy:g}), half size ({hx:g}, {hy:g}))")
         return p
 
-    def _unpack(self, out: np.ndarray):
+    def _unpack(self, out: np.ndarray, episode: bool = False):
+        """Read a flat output; its key is the next key of the chain, or the noise key of an
+        ``episode_key`` episode (``episode``)."""
         lay = self._layout
-        self._key_bits = out[lay.key]
+        if episode:
+            self._noise_bits = out[lay.key]
+        else:
+            self._key_bits = out[lay.key]
         self._flat_state = out[lay.state]
         obs = out[lay.obs].copy()
         self._last_obs = obs
@@ -278,13 +326,15 @@ class NavEnv(gym.Env):
 
     # Pickling: jitted functions and windows stay behind; the episode state travels.
     def __getstate__(self):
-        return {"kwargs": self._kwargs, "key_bits": self._key_bits, "flat_state": self._flat_state,
+        return {"kwargs": self._kwargs, "key_bits": self._key_bits, "noise_bits": self._noise_bits,
+                "flat_state": self._flat_state,
                 "last_obs": self._last_obs, "np_random": self._np_random, "trail": self._trail,
                 "spec": self.spec}
 
     def __setstate__(self, d):
         self.__init__(**d["kwargs"])
         self._key_bits, self._flat_state = d["key_bits"], d["flat_state"]
+        self._noise_bits = d.get("noise_bits")
         self._last_obs, self._np_random, self._trail = d["last_obs"], d["np_random"], d["trail"]
         self.spec = d["spec"]
 

@@ -14,7 +14,10 @@ training seeds. ``suite_seed=`` overrides it.
 leaves carry a leading seed axis) on ``E`` episodes: ``vmap`` over seeds and episodes,
 ``lax.scan`` over ``params.timeout_steps`` steps (every episode has ended by then: the
 timeout), one ``jit``. An episode that has ended is frozen (its state and accumulators
-no longer change). The policy is used as given: pass a greedy, noise-free one.
+no longer change). The policy is used as given: pass a greedy, noise-free one. Any other
+policy (a callable, a Stable-Baselines3 model) plays the same episodes, one Gymnasium step at
+a time, with :func:`morlnav.evaluate.external.evaluate_policy`: it reuses :func:`start_motion`,
+:func:`add_motion` and :func:`episode_metrics`, the pieces of the episode below.
 
 **The summary.** :func:`summarize` gives per-seed metrics, then their mean over seeds and
 a 95% Student-t confidence interval of that mean. SPL follows Anderson et al. (2018),
@@ -130,29 +133,24 @@ class Motion(NamedTuple):
     speed_sum: jax.Array
 
 
-def _episode(params: EnvParams, apply_fn, policy_params, key):
-    """One greedy episode, scanned for ``timeout_steps`` steps; returns its metrics."""
-    k_reset, k_noise = jax.random.split(key)
-    obs, state = core.reset(k_reset, params)
-    stats = start_stats(core.reset_info(params, state)["min_obstacle_dist"])  # the start counts
+def start_motion() -> Motion:
+    """The motion sums before the first step (the robot at rest: ``ω = 0``)."""
     zero = jnp.float32(0.0)
+    return Motion(zero, zero, zero)
 
-    def body(carry, t):
-        obs, state, stats, motion, done, outcome = carry
-        action = apply_fn(policy_params, obs)
-        obs2, state2, reward, terminated, truncated, info = core.step(
-            jax.random.fold_in(k_noise, t), state, action, params)
-        omega = info["angular_velocity"]
-        new = (obs2, state2, add_step(stats, reward, info, state.pos, state2.pos),
-               Motion(motion.abs_dw_sum + jnp.abs(omega - motion.prev_omega), omega,
-                      motion.speed_sum + info["linear_velocity"]),
-               done | terminated | truncated, info["outcome"])
-        # Freeze finished episodes: stepping past the end is undefined.
-        return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), None
 
-    init = (obs, state, stats, Motion(zero, zero, zero), jnp.array(False), jnp.int32(0))
-    (_, state, stats, motion, _, outcome), _ = jax.lax.scan(
-        body, init, jnp.arange(params.timeout_steps, dtype=jnp.uint32))
+def add_motion(motion: Motion, info) -> Motion:
+    """``motion`` after one step whose simulator ``info`` has its commanded ``linear_velocity``
+    and ``angular_velocity``."""
+    omega = info["angular_velocity"]
+    return Motion(motion.abs_dw_sum + jnp.abs(omega - motion.prev_omega), jnp.asarray(omega, jnp.float32),
+                  motion.speed_sum + info["linear_velocity"])
+
+
+def episode_metrics(params: EnvParams, state: core.EnvState, stats, motion: Motion, outcome) -> dict:
+    """An episode's ``EPISODE_FIELDS`` from its final state, its
+    :class:`~morlnav.sim.episode.EpisodeStats` (the start's clearance counted), its
+    :class:`Motion` and the outcome code of its last step."""
     n = jnp.maximum(state.steps, 1).astype(jnp.float32)
     out = {
         "outcome": outcome, "steps": state.steps, "time": state.time, "return": stats.reward,
@@ -163,6 +161,28 @@ def _episode(params: EnvParams, apply_fn, policy_params, key):
     for j, c in enumerate(OBJECTIVES):
         out[f"return_{c}"] = stats.components[j]
     return out
+
+
+def _episode(params: EnvParams, apply_fn, policy_params, key):
+    """One greedy episode, scanned for ``timeout_steps`` steps; returns its metrics."""
+    k_reset, k_noise = jax.random.split(key)
+    obs, state = core.reset(k_reset, params)
+    stats = start_stats(core.reset_info(params, state)["min_obstacle_dist"])  # the start counts
+
+    def body(carry, t):
+        obs, state, stats, motion, done, outcome = carry
+        action = apply_fn(policy_params, obs)
+        obs2, state2, reward, terminated, truncated, info = core.step(
+            jax.random.fold_in(k_noise, t), state, action, params)
+        new = (obs2, state2, add_step(stats, reward, info, state.pos, state2.pos), add_motion(motion, info),
+               done | terminated | truncated, info["outcome"])
+        # Freeze finished episodes: stepping past the end is undefined.
+        return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), None
+
+    init = (obs, state, stats, start_motion(), jnp.array(False), jnp.int32(0))
+    (_, state, stats, motion, _, outcome), _ = jax.lax.scan(
+        body, init, jnp.arange(params.timeout_steps, dtype=jnp.uint32))
+    return episode_metrics(params, state, stats, motion, outcome)
 
 
 @functools.partial(jax.jit, static_argnames=("apply_fn",))
@@ -377,6 +397,6 @@ def format_table(summary: dict) -> Table:
     return table
 
 
-__all__ = ["EPISODE_FIELDS", "METRICS", "METRIC_KEYS", "check_episodes", "default_suite_seed", "evaluate",
-           "format_mean_ci", "format_table", "mean_ci95", "n_seeds", "run_suite", "suite_keys", "suite_meta",
-           "summarize", "t_quantile_975", "write_json"]
+__all__ = ["EPISODE_FIELDS", "METRICS", "METRIC_KEYS", "Motion", "add_motion", "check_episodes", "default_suite_seed",
+           "episode_metrics", "evaluate", "format_mean_ci", "format_table", "mean_ci95", "n_seeds", "run_suite",
+           "start_motion", "suite_keys", "suite_meta", "summarize", "t_quantile_975", "write_json"]

@@ -15,6 +15,7 @@ common:
     gradient_steps: 1
     reward_scale: 1.0
   train:
+    num_envs: 1  # one environment, one update per step
     timeout_terminal: false
 dqn:
   agent:

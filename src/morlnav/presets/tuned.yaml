@@ -10,9 +10,11 @@ common:
     weight_decay: 0.0
     max_grad_norm: 10.0
     warmup_steps: 5000
-    train_every: 1
+    train_every: 4  # with gradient_steps: 1/4 update per collected transition
     gradient_steps: 1
     reward_scale: 0.01
+  train:
+    num_envs: 16  # environments per seed, stepped together
 dqn:
   agent:
     lr: 0.0003

@@ -63,10 +63,14 @@ class EnvConfig:
     random_mover_phase: bool = setting(True)
 
 
+MAX_UPDATES_PER_STEP = 1024  # batches sampled per step of a seed: ceil(num_envs / train_every) * gradient_steps
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """How the loop runs and records."""
 
+    num_envs: int = setting(1, ge=1, le=4096)  # environments per seed, stepped together
     checkpoint_every: int = setting(100, ge=1)  # episodes between checkpoints (and CSV flushes)
     chunk_steps: int = setting(1000, ge=1, le=MAX_CHUNK_STEPS)  # environment steps per compiled chunk
     timeout_terminal: bool = setting(False)  # True: the reference code's (timeouts not bootstrapped)
@@ -227,7 +231,18 @@ def _validate(cfg: RunConfig) -> None:
     if steps > MAX_EPISODE_STEPS:
         raise ConfigError(f"env.timeout / env.dt must be <= {MAX_EPISODE_STEPS} steps per episode; got "
                           f"{cfg.env.timeout} / {cfg.env.dt} = {steps}")
-    t = cfg.train
+    t, a = cfg.train, cfg.agent
+    if a.batch_size > a.buffer_size:
+        raise ConfigError(f"agent.batch_size {a.batch_size} is larger than agent.buffer_size {a.buffer_size}: the "
+                          "replay would never hold a batch and no update would ever run; lower agent.batch_size")
+    if t.num_envs > a.buffer_size:
+        raise ConfigError(f"train.num_envs {t.num_envs} is larger than agent.buffer_size {a.buffer_size}: one step's "
+                          "transitions must fit in the replay; lower train.num_envs")
+    per_step = -(-t.num_envs // a.train_every) * a.gradient_steps
+    if per_step > MAX_UPDATES_PER_STEP:
+        raise ConfigError(f"agent.gradient_steps {a.gradient_steps} every agent.train_every {a.train_every} "
+                          f"transitions with train.num_envs {t.num_envs} would make up to {per_step} updates per "
+                          f"step; at most {MAX_UPDATES_PER_STEP} are allowed: raise agent.train_every")
     if t.pareto_every > 0 and not cfg.multi_objective:
         names = ", ".join(multi_objective_names())
         raise ConfigError(f"train.pareto_every needs a multi-objective algorithm ({names}); "

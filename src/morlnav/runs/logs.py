@@ -1,7 +1,8 @@
 """The logs of a run: ``episodes.csv`` and ``pareto.csv``, their columns, appending and repair.
 
-``episodes.csv`` has one row per seed and completed episode, ordered by episode then seed;
-a multi-objective run adds the episode's preference (``w_<objective>``). ``pareto.csv`` has
+``episodes.csv`` has one row per seed and completed episode, ordered by episode then seed,
+with the environment (of the seed's ``train.num_envs``) it ran in; a multi-objective run
+adds the episode's preference (``w_<objective>``). ``pareto.csv`` has
 one row per seed and Pareto evaluation during training. The objective columns come from
 :data:`morlnav.sim.rewards.OBJECTIVES`. Rows are appended and flushed to disk at each
 checkpoint; resuming drops the rows written after the checkpoint it resumes from.
@@ -20,9 +21,9 @@ from morlnav.sim.rewards import OBJECTIVES
 
 REWARD_COLUMNS = tuple(f"r_{o}" for o in OBJECTIVES)
 WEIGHT_COLUMNS = tuple(f"w_{o}" for o in OBJECTIVES)  # multi-objective runs only
-EPISODE_COLUMNS = ("seed", "episode", "reward", "outcome", "steps", "total_steps", "sim_seconds", "wall_seconds",
+EPISODE_COLUMNS = ("seed", "env", "episode", "reward", "outcome", "steps", "total_steps", "sim_seconds", "wall_seconds",
                    "replay_size", "critic_loss", "actor_loss", *REWARD_COLUMNS, "path_length", "min_clearance")
-INT_COLUMNS = frozenset({"seed", "episode", "steps", "total_steps", "replay_size"})
+INT_COLUMNS = frozenset({"seed", "env", "episode", "steps", "total_steps", "replay_size"})
 FRONT_COLUMNS = ("hypervolume", "expected_utility", "cardinality")
 PARETO_COLUMNS = ("seed", "episode", "total_steps", *FRONT_COLUMNS, "success_rate", "collision_rate", "timeout_rate")
 LOG_DIGITS = 6  # decimals of the float columns
@@ -31,6 +32,16 @@ LOG_DIGITS = 6  # decimals of the float columns
 def episode_columns(multi_objective: bool) -> tuple[str, ...]:
     """The columns of ``episodes.csv``: a multi-objective run adds the episode's preference."""
     return EPISODE_COLUMNS + WEIGHT_COLUMNS if multi_objective else EPISODE_COLUMNS
+
+
+def log_columns(path: Path, columns: tuple[str, ...]) -> tuple[str, ...]:
+    """The columns to append to the log at ``path``: its header's, where it has one made
+    before a column was added (such a run keeps its layout), else ``columns``."""
+    if path.exists():
+        header, _ = read_log(path)
+        if header and set(header) <= set(columns):
+            return tuple(header)
+    return columns
 
 
 def cell(column: str, value) -> str:

@@ -194,8 +194,9 @@ def plan_run(run_dir: str | Path, cfg: RunConfig, *, resume: bool = False, force
         raise ConfigError(f"cannot resume {run_dir}: its stage {cfg.env.stage} has changed since the run started "
                           "(the world differs); put the original stage back, or start again with --force")
     if diff:
-        raise ConfigError(f"cannot resume {run_dir}: its config differs in {'; '.join(diff)} "
-                          "(use --force to start over)")
+        raise ConfigError(f"cannot resume {run_dir}: its config differs in {'; '.join(diff)} (the run's values "
+                          "first; a preset may have changed since: give them with --set to resume, or use --force "
+                          "to start over)")
     plan = Plan(run_dir, cfg, "resume")
     _choose_checkpoint(plan)
     if cfg.episodes < plan.done:

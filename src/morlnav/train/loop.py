@@ -1,20 +1,37 @@
-"""The compiled training loop: one environment per seed, ``lax.scan`` over steps.
+"""The compiled training loop: ``E`` environments per seed, ``lax.scan`` over steps.
 
 Everything a seed's training needs is one pytree, :class:`TrainCarry`; the seeds of a run
-share a leading axis, and a chunk of ``chunk_steps`` environment steps of all of them is
-one jitted pure function ``chunk(carries, target_episodes)``. One step of every seed is:
+share a leading axis, and a chunk of ``chunk_steps`` steps of all of them is one jitted
+pure function ``chunk(carries, target_episodes)``. A seed steps its ``E = num_envs``
+environments together (one ``vmap``-ed simulator call, one batched forward pass); the
+per-environment leaves (simulator state, observation, episode statistics, the agent's
+``episode_state`` fields) carry an axis of ``E`` after the seed axis, and none when
+``E = 1`` (so one environment is exactly the loop that had only one). One step of every
+seed is:
 
-1. :func:`act` (``vmap``-ed): act (uniform random during warm-up, the behaviour policy
-   after), step the simulator, store the :class:`Transition`, say whether an update is due;
-2. :func:`update_agents`: ``gradient_steps`` updates of the seeds that are due, a real
-   conditional *outside* the ``vmap`` (inside, ``cond`` becomes a select and every step
-   would pay for an update);
-3. :func:`end_step` (``vmap``-ed): accumulate the episode's :class:`EpisodeStats`, emit its
-   :class:`EpisodeRecord` when it ends and start the next episode; a seed that has
-   completed ``target_episodes`` is frozen by one select over its carry (:func:`freeze`).
+1. :func:`act` (``vmap``-ed over seeds): act in every environment (uniform random during
+   warm-up, the behaviour policy after), step them, store the ``E`` transitions, count the
+   updates due;
+2. :func:`update_agents`: the seeds' gradient updates, a real conditional *outside* the
+   ``vmap`` (inside, ``cond`` becomes a select and every step would pay for an update);
+3. :func:`end_step`: accumulate each environment's :class:`EpisodeStats`, number and emit
+   the :class:`EpisodeRecord` of every episode that ended, reset those environments
+   (the resets computed only on a step where one ended: :func:`fresh_resets`); a seed
+   that has completed ``target_episodes`` is frozen by one select over its carry
+   (:func:`freeze`).
 
-A seed stops exactly at its target, so a run stopped at episode N and resumed is step for
-step the run that never stopped, whatever the chunking.
+**The update ratio.** Transitions are counted over the ``E`` environments
+(``total_steps``); after ``warmup_steps`` of them, every ``train_every`` transitions make
+a round of ``gradient_steps`` updates: ``gradient_steps / train_every`` updates per
+collected transition, whatever ``E`` (a step of ``E`` transitions makes all the rounds
+that fall into it).
+
+**Episodes** are numbered in the order they end (environments in index order within a
+step). A seed stops when ``target_episodes`` have ended; with ``E > 1`` several can end
+in the stopping step, and those numbered past the target wait in the carry
+(``pending``) and are emitted first by the next chunk that allows them. So a run stopped
+at episode N and resumed is step for step, and record for record, the run that never
+stopped; at the run's end the episodes still in flight (and any pending) are discarded.
 
 Timeouts are truncations: the transition is stored with ``done = 0`` and bootstrapped,
 unless ``timeout_terminal`` (the reference code's treatment) stores ``done = 1``.
@@ -39,17 +56,17 @@ from morlnav.sim.rewards import N_OBJECTIVES
 class RunState(NamedTuple):
     """A seed's training state between steps."""
 
-    agent: Any
+    agent: Any  # its ``episode_state`` fields per environment
     replay: rb.Replay
-    env_state: core.EnvState
-    obs: jax.Array
+    env_state: core.EnvState  # per environment
+    obs: jax.Array  # per environment
     key: jax.Array
-    total_steps: jax.Array  # () int32, environment steps of this seed
-    episodes: jax.Array  # () int32, completed episodes
+    total_steps: jax.Array  # () int32, transitions collected by this seed (all its environments)
+    episodes: jax.Array  # () int32, completed episodes (pending ones included)
 
 
 class LossSums(NamedTuple):
-    """The losses of the current episode's updates."""
+    """The losses of the current episode's updates (per environment)."""
 
     critic_sum: jax.Array
     critic_n: jax.Array
@@ -57,12 +74,32 @@ class LossSums(NamedTuple):
     actor_n: jax.Array
 
 
+class EpisodeRecord(NamedTuple):
+    """The record of an episode that ended (meaningful where ``valid``)."""
+
+    valid: jax.Array
+    episode: jax.Array
+    reward: jax.Array
+    outcome: jax.Array
+    steps: jax.Array
+    total_steps: jax.Array
+    sim_seconds: jax.Array
+    replay_size: jax.Array
+    critic_loss: jax.Array
+    actor_loss: jax.Array
+    components: jax.Array  # (N_OBJECTIVES,)
+    path_length: jax.Array
+    min_clearance: jax.Array
+    weights: jax.Array  # (N_OBJECTIVES,) the episode's preference; NaN for a scalar learner
+
+
 class TrainCarry(NamedTuple):
     """A seed's whole training state; the order of its fields is the order of a checkpoint's arrays."""
 
     run: RunState
-    stats: EpisodeStats  # of the episode in progress (raw reward units)
+    stats: EpisodeStats  # of each environment's episode in progress (raw reward units)
     losses: LossSums
+    pending: EpisodeRecord | None = None  # E > 1: episodes that ended past the target, one slot per environment
 
 
 class StepKeys(NamedTuple):
@@ -83,7 +120,7 @@ class Transition(NamedTuple):
 
 
 class SimStep(NamedTuple):
-    """What the simulator returned for one step."""
+    """What the simulator returned for one step (per environment)."""
 
     obs: jax.Array
     env_state: core.EnvState
@@ -98,30 +135,31 @@ class Acted(NamedTuple):
 
     carry: TrainCarry  # agent, replay and step count advanced
     active: jax.Array  # the seed has not reached its target
-    due: jax.Array  # an update is due
-    batches: rb.Batch  # (gradient_steps, batch) sampled transitions
-    update_keys: jax.Array  # (gradient_steps,) keys
+    n_updates: jax.Array  # () int32, gradient updates due this step
+    batches: rb.Batch  # (max updates per step, batch) sampled transitions
+    update_keys: jax.Array  # (max updates per step,) keys
     sim: SimStep
     keys: StepKeys
 
 
-class EpisodeRecord(NamedTuple):
-    """One step's record: the episode that ended at it (meaningful where ``valid``)."""
+class Envs(NamedTuple):
+    """The ``n`` environments of one seed: how per-environment functions and keys are laid out.
 
-    valid: jax.Array
-    episode: jax.Array
-    reward: jax.Array
-    outcome: jax.Array
-    steps: jax.Array
-    total_steps: jax.Array
-    sim_seconds: jax.Array
-    replay_size: jax.Array
-    critic_loss: jax.Array
-    actor_loss: jax.Array
-    components: jax.Array  # (N_OBJECTIVES,)
-    path_length: jax.Array
-    min_clearance: jax.Array
-    weights: jax.Array  # (N_OBJECTIVES,) the episode's preference; NaN for a scalar learner
+    One environment has no axis of its own: its functions run unbatched and its keys are
+    the step's keys themselves, so ``n = 1`` is bit for bit the single-environment loop.
+    """
+
+    n: int
+
+    def map(self, f):
+        return f if self.n == 1 else jax.vmap(f)
+
+    def keys(self, key):
+        return key if self.n == 1 else jax.random.split(key, self.n)
+
+    def flat(self, x):
+        """``x`` with an environment axis, also when there is none (``n = 1``)."""
+        return jnp.reshape(x, (self.n,) + jnp.shape(x)[(0 if self.n == 1 else 1):])
 
 
 def no_losses() -> LossSums:
@@ -129,29 +167,81 @@ def no_losses() -> LossSums:
     return LossSums(z, z, z, z)
 
 
-def init_carry(agent: Agent, cfg: AgentSettings, params: EnvParams, seed) -> TrainCarry:
-    """A seed's starting point: fresh agent, empty buffer, first episode reset."""
-    key = jax.random.PRNGKey(seed)
-    k_agent, k_reset, k_loop = jax.random.split(key, 3)
-    obs, env_state = core.reset(k_reset, params)
-    run = RunState(
-        agent=agent.init(k_agent),
-        replay=rb.init(cfg.buffer_size, OBS_SIZE, agent.stored_action_dim),
-        env_state=env_state, obs=obs, key=k_loop,
-        total_steps=jnp.int32(0), episodes=jnp.int32(0),
-    )
-    return TrainCarry(run, start_stats(), no_losses())
-
-
 def select(pred, new, old):
     """``new`` where ``pred``, else ``old``, leaf by leaf."""
     return jax.tree.map(lambda a, b: jnp.where(pred, a, b), new, old)
 
 
+def select_envs(finished, new, old):
+    """Per environment (leading axis of ``finished``), ``new`` where it finished."""
+    def pick(a, b):
+        return jnp.where(jnp.reshape(finished, finished.shape + (1,) * (a.ndim - finished.ndim)), a, b)
+
+    return jax.tree.map(pick, new, old)
+
+
+def episode_fields(agent: Agent, state) -> dict:
+    return {f: getattr(state, f) for f in agent.episode_state}
+
+
+def env_view(agent: Agent, envs: Envs, state, e: int = 0):
+    """The agent's state as environment ``e`` sees it (its ``episode_state`` fields unbatched)."""
+    if envs.n == 1 or not agent.episode_state:
+        return state
+    return state._replace(**{f: v[e] for f, v in episode_fields(agent, state).items()})
+
+
+def over_envs(agent: Agent, envs: Envs, fn, state, *per_env, shared_fields: bool = False):
+    """``fn(state_e, *args_e) -> (outputs, state_e)`` in every environment, the shared state's
+    ``episode_state`` fields taken (one per environment, or the same for all where
+    ``shared_fields``) and returned per environment."""
+    if envs.n == 1:
+        return fn(state, *per_env)
+
+    def one(own, *args):
+        out, new = fn(state._replace(**own) if own else state, *args)
+        return out, episode_fields(agent, new)
+
+    in_axes = (None if shared_fields else 0,) + (0,) * len(per_env)
+    out, own = jax.vmap(one, in_axes=in_axes)(episode_fields(agent, state), *per_env)
+    return out, (state._replace(**own) if own else state)
+
+
+def blank_records(n: int) -> EpisodeRecord:
+    """``n`` invalid records (the empty ``pending`` slots)."""
+    f, i = jnp.zeros(n, jnp.float32), jnp.zeros(n, jnp.int32)
+    vec = jnp.zeros((n, N_OBJECTIVES), jnp.float32)
+    return EpisodeRecord(valid=jnp.zeros(n, bool), episode=i, reward=f, outcome=i, steps=i, total_steps=i,
+                         sim_seconds=f, replay_size=i, critic_loss=f, actor_loss=f, components=vec,
+                         path_length=f, min_clearance=f, weights=vec)
+
+
+def init_carry(agent: Agent, cfg: AgentSettings, params: EnvParams, seed, num_envs: int = 1) -> TrainCarry:
+    """A seed's starting point: fresh agent, empty buffer, every environment's first episode reset
+    (with ``E > 1`` each environment draws its own exploration state: its own first preference)."""
+    envs = Envs(num_envs)
+    key = jax.random.PRNGKey(seed)
+    k_agent, k_reset, k_loop = jax.random.split(key, 3)
+    obs, env_state = envs.map(lambda k: core.reset(k, params))(envs.keys(k_reset))
+    agent_state = agent.init(k_agent)
+    if envs.n > 1:
+        _, agent_state = over_envs(agent, envs, lambda s, k: (None, agent.episode_start(s, k)), agent_state,
+                                   envs.keys(jax.random.fold_in(k_agent, 1)), shared_fields=True)
+    run = RunState(
+        agent=agent_state,
+        replay=rb.init(cfg.buffer_size, OBS_SIZE, agent.stored_action_dim),
+        env_state=env_state, obs=obs, key=k_loop,
+        total_steps=jnp.int32(0), episodes=jnp.int32(0),
+    )
+    per_env = envs.map(lambda _: (start_stats(), no_losses()))(jnp.zeros(envs.n))
+    stats, losses = per_env if envs.n > 1 else (start_stats(), no_losses())
+    return TrainCarry(run, stats, losses, blank_records(envs.n) if envs.n > 1 else None)
+
+
 def freeze(active, new: TrainCarry, old: TrainCarry) -> TrainCarry:
     """A seed past its target keeps its carry exactly: one select over all of it but the
     replay buffer (a select there would copy the buffer every step; :func:`act` writes a
-    frozen seed's old row back instead)."""
+    frozen seed's old rows back instead)."""
     def without_replay(tc):
         return tc._replace(run=tc.run._replace(replay=None))
 
@@ -159,129 +249,211 @@ def freeze(active, new: TrainCarry, old: TrainCarry) -> TrainCarry:
     return kept._replace(run=kept.run._replace(replay=new.run.replay))
 
 
-def act(agent: Agent, cfg: AgentSettings, params: EnvParams, timeout_terminal: bool, tc: TrainCarry,
+def max_updates_per_step(cfg: AgentSettings, num_envs: int) -> int:
+    """The most updates one step of ``num_envs`` transitions can make: rounds of
+    ``gradient_steps`` at every multiple of ``train_every`` it crosses."""
+    return -(-num_envs // cfg.train_every) * cfg.gradient_steps
+
+
+def updates_due(cfg: AgentSettings, before, after, replay_size):
+    """Updates due for the transitions ``before+1 .. after``: ``gradient_steps`` per multiple of
+    ``train_every`` past ``warmup_steps`` (none until the replay holds a batch)."""
+    start = jnp.maximum(before, cfg.warmup_steps)
+    rounds = jnp.where(after > cfg.warmup_steps, after // cfg.train_every - start // cfg.train_every, 0)
+    return jnp.where(replay_size >= cfg.batch_size, rounds * cfg.gradient_steps, 0).astype(jnp.int32)
+
+
+def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout_terminal: bool, tc: TrainCarry,
         target_episodes) -> Acted:
-    """Act, step the simulator, store the transition; say whether an update is due."""
+    """Act in every environment, step them, store the transitions; count the updates due."""
     run = tc.run
     active = run.episodes < target_episodes
     keys = StepKeys(*jax.random.split(run.key, 6))
     warm = run.total_steps < cfg.warmup_steps
-    rand_env, rand_stored = agent.random_action(keys.random_action)
-    expl_env, expl_stored, agent_state = agent.explore(run.agent, run.obs, keys.act, run.total_steps)
+    rand_env, rand_stored = envs.map(agent.random_action)(envs.keys(keys.random_action))
+
+    def explore(state, obs, key):
+        env_a, stored, state = agent.explore(state, obs, key, run.total_steps)
+        return (env_a, stored), state
+
+    (expl_env, expl_stored), agent_state = over_envs(agent, envs, explore, run.agent, run.obs,
+                                                     envs.keys(keys.act))
     env_action = jnp.where(warm, rand_env, expl_env)
-    sim = SimStep(*core.step(keys.env, run.env_state, env_action, params))
+    sim = SimStep(*envs.map(lambda k, s, a: core.step(k, s, a, params))(envs.keys(keys.env), run.env_state,
+                                                                          env_action))
     done = sim.terminated | sim.truncated if timeout_terminal else sim.terminated
     t = Transition(run.obs, jnp.where(warm, rand_stored, expl_stored), sim.info["reward_components"], sim.obs,
                    done.astype(jnp.float32))
-    replay = rb.add(run.replay, *t, active=active)
-    total_steps = run.total_steps + active.astype(jnp.int32)
-    due = (active & (total_steps > cfg.warmup_steps) & (replay.size >= cfg.batch_size)
-           & (total_steps % cfg.train_every == 0))
+    replay = rb.add(run.replay, *t, active=active) if envs.n == 1 else rb.add_many(run.replay, *t, active=active)
+    total_steps = run.total_steps + envs.n * active.astype(jnp.int32)
+    n_updates = jnp.where(active, updates_due(cfg, run.total_steps, total_steps, replay.size), 0)
+    most = max_updates_per_step(cfg, envs.n)
     k_sample, k_update = jax.random.split(keys.update)
-    batches = jax.vmap(lambda k: rb.sample(k, replay, cfg.batch_size))(jax.random.split(k_sample, cfg.gradient_steps))
+    batches = jax.vmap(lambda k: rb.sample(k, replay, cfg.batch_size))(jax.random.split(k_sample, most))
     run = run._replace(agent=agent_state, replay=replay, total_steps=total_steps)
-    return Acted(tc._replace(run=run), active, due, batches, jax.random.split(k_update, cfg.gradient_steps), sim,
-                 keys)
+    return Acted(tc._replace(run=run), active, n_updates, batches, jax.random.split(k_update, most), sim, keys)
 
 
-def run_updates(agent: Agent, cfg: AgentSettings, agent_state, batches, keys):
-    """``gradient_steps`` updates of one seed's agent: ``(state, LossSums)``."""
+def run_updates(agent: Agent, envs: Envs, agent_state, batches, keys, n=None):
+    """The updates of one seed's agent on the sampled ``batches``: all of them, or the first
+    ``n`` (the others computed and dropped: a partial round is rare). ``(state, LossSums)``."""
+    most = keys.shape[0]
 
-    def one(carry, batch_and_key):
+    def one(carry, batch_key_i):
         state, losses = carry
-        batch, k = batch_and_key
-        state, m = agent.update(state, batch, k)
+        batch, k, i = batch_key_i
+        new, m = agent.update(state, batch, k)
+        applied = jnp.float32(1.0) if n is None else (i < n).astype(jnp.float32)
+        if n is not None:
+            new = select(i < n, new, state)
         actor = jnp.where(m["actor_updated"] > 0, m["actor_loss"], 0.0)
-        return (state, LossSums(losses.critic_sum + m["critic_loss"], losses.critic_n,
-                                losses.actor_sum + actor, losses.actor_n + m["actor_updated"])), None
+        return (new, LossSums(losses.critic_sum + applied * m["critic_loss"], losses.critic_n,
+                              losses.actor_sum + applied * actor, losses.actor_n + applied * m["actor_updated"])), None
 
-    (state, losses), _ = jax.lax.scan(one, (agent_state, no_losses()), (batches, keys))
-    return state, losses._replace(critic_n=jnp.float32(cfg.gradient_steps))
+    learner = env_view(agent, envs, agent_state)  # update never reads the per-environment fields
+    (learner, losses), _ = jax.lax.scan(one, (learner, no_losses()), (batches, keys, jnp.arange(most)))
+    state = learner._replace(**episode_fields(agent, agent_state)) if envs.n > 1 and agent.episode_state else learner
+    return state, losses._replace(critic_n=jnp.float32(most) if n is None else n.astype(jnp.float32))
 
 
-def update_agents(agent: Agent, cfg: AgentSettings, agents, batches, keys, due):
-    """The updates of every seed (leading axis) that is due: ``(agents, LossSums)``.
+def update_agents(agent: Agent, envs: Envs, agents, batches, keys, n_updates):
+    """The updates of every seed (leading axis) that has some due: ``(agents, LossSums)``.
 
-    No update runs during warm-up or between ``train_every`` steps; a per-seed mask only
-    while seeds disagree (at the end of a run, or on different episode lengths).
+    No update runs during warm-up or between rounds. With one environment a per-update mask
+    applies only while seeds disagree (at the end of a run, on different episode lengths),
+    as the single-environment loop always did; with several it always applies (rounds can
+    be partial), so that a seed's updates are computed by the same code whatever the other
+    seeds do, and a resumed run stays bit for bit the one that never stopped.
     """
+    most = keys.shape[1]
 
     def all_seeds(a):
-        return jax.vmap(lambda s, b, k: run_updates(agent, cfg, s, b, k))(a, batches, keys)
+        return jax.vmap(lambda s, b, k: run_updates(agent, envs, s, b, k))(a, batches, keys)
 
     def some_seeds(a):
-        def masked(s, b, k, d):
-            new, losses = run_updates(agent, cfg, s, b, k)
-            return select(d, new, s), jax.tree.map(lambda x: jnp.where(d, x, 0.0), losses)
-
-        return jax.vmap(masked)(a, batches, keys, due)
+        return jax.vmap(lambda s, b, k, n: run_updates(agent, envs, s, b, k, n))(a, batches, keys, n_updates)
 
     def no_seed(a):
-        return a, jax.vmap(lambda _: no_losses())(due)
+        return a, jax.vmap(lambda _: no_losses())(n_updates)
 
-    return jax.lax.cond(jnp.all(due), all_seeds,
-                        lambda a: jax.lax.cond(jnp.any(due), some_seeds, no_seed, a), agents)
+    if envs.n > 1:
+        return jax.lax.cond(jnp.any(n_updates > 0), some_seeds, no_seed, agents)
+    return jax.lax.cond(jnp.all(n_updates == most), all_seeds,
+                        lambda a: jax.lax.cond(jnp.any(n_updates > 0), some_seeds, no_seed, a), agents)
 
 
-def episode_record(agent: Agent, tc: TrainCarry, stats: EpisodeStats, losses: LossSums, sim: SimStep,
-                   finished) -> EpisodeRecord:
-    """The record of the episode that ``sim`` ended (if ``finished``)."""
+def episode_record(agent: Agent, envs: Envs, tc: TrainCarry, stats: EpisodeStats, losses: LossSums, sim: SimStep,
+                   valid, number) -> EpisodeRecord:
+    """The records of the episodes that ``sim`` ended (where ``valid``), numbered ``number``."""
     nan = jnp.float32(jnp.nan)
     run = tc.run
+    if agent.preference is None:
+        weights = jnp.full(jnp.shape(valid) + (N_OBJECTIVES,), jnp.nan, jnp.float32)
+    else:
+        weights, _ = over_envs(agent, envs, lambda s: (agent.preference(s), s), run.agent)
+    every = jnp.ones_like(number)  # the seed's scalars, as every environment's
     return EpisodeRecord(
-        valid=finished, episode=run.episodes + 1, reward=stats.reward, outcome=sim.info["outcome"],
-        steps=sim.env_state.steps, total_steps=run.total_steps, sim_seconds=sim.env_state.time,
-        replay_size=run.replay.size,
+        valid=valid, episode=number.astype(jnp.int32), reward=stats.reward,
+        outcome=sim.info["outcome"].astype(jnp.int32), steps=sim.env_state.steps.astype(jnp.int32),
+        total_steps=every * run.total_steps, sim_seconds=sim.env_state.time, replay_size=every * run.replay.size,
         critic_loss=jnp.where(losses.critic_n > 0, losses.critic_sum / jnp.maximum(losses.critic_n, 1), nan),
         actor_loss=jnp.where(losses.actor_n > 0, losses.actor_sum / jnp.maximum(losses.actor_n, 1), nan),
         components=stats.components, path_length=stats.path_length, min_clearance=stats.min_clearance,
-        weights=(agent.preference(run.agent) if agent.preference is not None
-                 else jnp.full(N_OBJECTIVES, jnp.nan, jnp.float32)),
+        weights=weights,
     )
 
 
-def end_step(agent: Agent, params: EnvParams, before: TrainCarry, acted: Acted, update_losses: LossSums):
-    """Accumulate the episode, emit its record when it ends, reset; freeze a finished seed."""
+def fresh_resets(envs: Envs, params: EnvParams, acted: Acted):
+    """Every seed's environments reset from this step's keys, ``(obs, env_state)``, computed
+    only when some environment of some seed finished: a real conditional outside the
+    ``vmap`` (inside it would be a select, and every step would pay for the resets); where
+    none did, the step's own states stand in (and are not used)."""
+    ended = acted.active.reshape((-1,) + (1,) * (acted.sim.terminated.ndim - 1)) & (
+        acted.sim.terminated | acted.sim.truncated)
+
+    def fresh(_):
+        return jax.vmap(lambda k: envs.map(lambda kk: core.reset(kk, params))(envs.keys(k)))(acted.keys.reset)
+
+    return jax.lax.cond(jnp.any(ended), fresh, lambda _: (acted.sim.obs, acted.sim.env_state), None)
+
+
+def reset_finished(agent: Agent, envs: Envs, finished, key, run: RunState, sim: SimStep, resets):
+    """The next episode of every environment that finished: its fresh reset (``resets``),
+    its exploration noise restarted (multi-objective: a new preference drawn). Returns
+    ``(agent_state, env_state, obs)``."""
+    obs_r, state_r = resets
+    env_state, obs = select_envs(finished, state_r, sim.env_state), select_envs(finished, obs_r, sim.obs)
+
+    def restart(state, k, f):
+        return None, select(f, agent.episode_start(state, jax.random.fold_in(k, 1)), state)
+
+    _, agent_state = over_envs(agent, envs, restart, run.agent, envs.keys(key), finished)
+    return agent_state, env_state, obs
+
+
+def end_step(agent: Agent, envs: Envs, before: TrainCarry, acted: Acted, update_losses: LossSums, resets,
+             target_episodes):
+    """Accumulate the episodes, emit the records of those that ended, reset; freeze a finished seed."""
     tc, sim, keys = acted.carry, acted.sim, acted.keys
     run = tc.run
-    stats = add_step(tc.stats, sim.reward, sim.info, run.env_state.pos, sim.env_state.pos)
+    stats = envs.map(add_step)(tc.stats, sim.reward, sim.info, run.env_state.pos, sim.env_state.pos)
     losses = jax.tree.map(jnp.add, tc.losses, update_losses)
     finished = acted.active & (sim.terminated | sim.truncated)
-    record = episode_record(agent, tc, stats, losses, sim, finished)
-    # Episode over: the next one from a fresh reset, exploration noise restarted (and,
-    # multi-objective, a new preference drawn).
-    obs_r, state_r = core.reset(keys.reset, params)
-    run = run._replace(
-        agent=select(finished, agent.episode_start(run.agent, jax.random.fold_in(keys.reset, 1)), run.agent),
-        env_state=select(finished, state_r, sim.env_state),
-        obs=jnp.where(finished, obs_r, sim.obs),
-        key=keys.next,
-        episodes=run.episodes + finished.astype(jnp.int32),
-    )
-    new = TrainCarry(run, select(finished, start_stats(), stats), select(finished, no_losses(), losses))
+    ended = envs.flat(finished).astype(jnp.int32)
+    number = jnp.reshape(run.episodes + jnp.cumsum(ended), jnp.shape(finished))
+    counted = finished & (number <= target_episodes)
+    record = episode_record(agent, envs, tc, stats, losses, sim, counted, number)
+    pending = None
+    if envs.n > 1:  # ended past the target: held for the next chunk
+        late = finished & ~counted
+        pending = select_envs(late, record._replace(valid=late), tc.pending)
+    agent_state, env_state, obs = reset_finished(agent, envs, finished, keys.reset, run, sim, resets)
+    run = run._replace(agent=agent_state, env_state=env_state, obs=obs, key=keys.next,
+                       episodes=run.episodes + jnp.sum(ended))
+    new = TrainCarry(run, select_envs(finished, envs.map(lambda _: start_stats())(finished), stats),
+                     select_envs(finished, envs.map(lambda _: no_losses())(finished), losses), pending)
     return freeze(acted.active, new, before), record
 
 
-def make_step(agent: Agent, cfg: AgentSettings, params: EnvParams, timeout_terminal: bool = False):
+def flush_pending(tc: TrainCarry, target_episodes):
+    """Emit the pending records the target now allows: ``(carry, records)``."""
+    due = tc.pending.valid & (tc.pending.episode <= target_episodes)
+    return tc._replace(pending=tc.pending._replace(valid=tc.pending.valid & ~due)), tc.pending._replace(valid=due)
+
+
+def make_step(agent: Agent, cfg: AgentSettings, params: EnvParams, timeout_terminal: bool = False,
+              num_envs: int = 1):
     """``step(carries, target_episodes) -> (carries, records)`` over a leading seed axis (pure)."""
+    envs = Envs(num_envs)
 
     def step(tcs: TrainCarry, target_episodes):
-        acted = jax.vmap(lambda tc: act(agent, cfg, params, timeout_terminal, tc, target_episodes))(tcs)
-        agents, losses = update_agents(agent, cfg, acted.carry.run.agent, acted.batches, acted.update_keys,
-                                       acted.due)
+        acted = jax.vmap(lambda tc: act(agent, cfg, envs, params, timeout_terminal, tc, target_episodes))(tcs)
+        agents, losses = update_agents(agent, envs, acted.carry.run.agent, acted.batches, acted.update_keys,
+                                       acted.n_updates)
         acted = acted._replace(carry=acted.carry._replace(run=acted.carry.run._replace(agent=agents)))
-        return jax.vmap(lambda b, a, u: end_step(agent, params, b, a, u))(tcs, acted, losses)
+        resets = fresh_resets(envs, params, acted)
+        return jax.vmap(lambda b, a, u, r: end_step(agent, envs, b, a, u, r, target_episodes))(tcs, acted, losses,
+                                                                                            resets)
 
     return step
 
 
-def make_chunk(agent: Agent, cfg: AgentSettings, params: EnvParams, chunk_steps: int, timeout_terminal: bool = False):
+def make_chunk(agent: Agent, cfg: AgentSettings, params: EnvParams, chunk_steps: int, timeout_terminal: bool = False,
+               num_envs: int = 1):
     """``chunk(carries, target_episodes) -> (carries, records)`` over a leading seed axis,
-    jitted, the carries donated (the replay buffers are updated in place)."""
-    step = make_step(agent, cfg, params, timeout_terminal)
+    jitted, the carries donated (the replay buffers are updated in place). ``records`` have
+    the axes ``(seeds, steps, environments)``; with ``E > 1`` the first step holds the
+    pending records the target allowed (:func:`flush_pending`)."""
+    step = make_step(agent, cfg, params, timeout_terminal, num_envs)
 
     def chunk(tcs, target_episodes):
+        flushed = None
+        if num_envs > 1:
+            tcs, flushed = jax.vmap(lambda tc: flush_pending(tc, target_episodes))(tcs)
         tcs, records = jax.lax.scan(lambda c, _: step(c, target_episodes), tcs, None, length=chunk_steps)
-        return tcs, jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), records)  # (seeds, steps)
+        records = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), records)  # (seeds, steps, ...)
+        if num_envs == 1:
+            return tcs, jax.tree.map(lambda x: x[:, :, None], records)
+        return tcs, jax.tree.map(lambda f, x: jnp.concatenate([f[:, None], x], axis=1), flushed, records)
 
     return jax.jit(chunk, donate_argnums=0)

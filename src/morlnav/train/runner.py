@@ -63,11 +63,11 @@ class OutOfMemoryError(ConfigError):
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(algo, env, agent_cfg, chunk_steps, timeout_terminal):
+def _compiled(algo, env, agent_cfg, chunk_steps, timeout_terminal, num_envs):
     agent = make_agent(algo, agent_cfg)
     params = params_of(env)
-    init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, agent_cfg, params, s)))
-    chunk = loop.make_chunk(agent, agent_cfg, params, chunk_steps, timeout_terminal)
+    init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, agent_cfg, params, s, num_envs)))
+    chunk = loop.make_chunk(agent, agent_cfg, params, chunk_steps, timeout_terminal, num_envs)
     return agent, params, init, chunk
 
 
@@ -86,7 +86,7 @@ class Trainer:
         """The trainer of ``cfg``; configs that differ only in ``episodes`` and the seed
         values share one (its jitted functions compile once per process)."""
         agent, params, init, chunk = _compiled(cfg.algo, cfg.env, cfg.agent, cfg.train.chunk_steps,
-                                               cfg.train.timeout_terminal)
+                                               cfg.train.timeout_terminal, cfg.train.num_envs)
         return cls(cfg, agent, params, init, chunk)
 
     def seeds(self):
@@ -100,7 +100,11 @@ class Trainer:
         return ckpt.load(ckpt_dir, self.template(), record=record)
 
     def policy_params(self, carries):
-        return jax.vmap(self.agent.policy_params)(jax.tree.map(jnp.asarray, carries.run.agent))
+        """Every seed's greedy policy (a multi-objective one at the preference of its first
+        environment's episode)."""
+        envs = loop.Envs(self.cfg.train.num_envs)
+        return jax.vmap(lambda s: self.agent.policy_params(loop.env_view(self.agent, envs, s)))(
+            jax.tree.map(jnp.asarray, carries.run.agent))
 
 
 def replay_bytes(cfg: RunConfig) -> int:
@@ -221,7 +225,8 @@ def _segment_target(cfg: RunConfig, done: int) -> int:
 def _run_segments(trainer: Trainer, run_dir: Path, carries, done: int, wall_before: float, progress: bool,
                   front_fn, progress_fn) -> None:
     cfg = trainer.cfg
-    columns = logs.episode_columns(cfg.multi_objective)
+    # A run begun before the env column keeps the columns its log has.
+    columns = logs.log_columns(run_dir / rundir.EPISODES, logs.episode_columns(cfg.multi_objective))
     bar = ProgressBar(cfg, done, progress)
     tb = TensorBoard(run_dir, cfg, done)
     t_start = time.perf_counter()
@@ -236,7 +241,7 @@ def _run_segments(trainer: Trainer, run_dir: Path, carries, done: int, wall_befo
                 records = jax.tree.map(np.asarray, records)
                 t1 = time.perf_counter()
                 rows += episode_rows(cfg, records, wall_before + t0 - t_start, t1 - t0)
-                reached = int(np.min(np.asarray(carries.run.episodes)))
+                reached = min(int(np.min(np.asarray(carries.run.episodes))), target)
                 # Environment steps per second since this process began (all seeds together).
                 rate = (int(np.sum(np.asarray(carries.run.total_steps))) - steps_at_start) / max(t1 - t_start, 1e-9)
                 bar.update(min(reached, target), [], rate)
@@ -273,16 +278,16 @@ def _save(run_dir: Path, snap: Snapshot, host, wall_seconds: float) -> None:
 
 
 def episode_rows(cfg: RunConfig, records: loop.EpisodeRecord, wall_at_start: float, chunk_wall: float) -> list[dict]:
-    """The completed episodes of one chunk as dicts (one per valid (seed, step)), keyed by
-    the columns of ``episodes.csv`` (``outcome`` an outcome code)."""
+    """The completed episodes of one chunk as dicts (one per valid (seed, step, environment)),
+    keyed by the columns of ``episodes.csv`` (``outcome`` an outcome code)."""
     valid = records.valid
     n_steps = valid.shape[1]
     rows = []
-    for s_i, t_i in zip(*np.nonzero(valid), strict=True):
-        r = {name: getattr(records, name)[s_i, t_i] for name in loop.EpisodeRecord._fields}
+    for s_i, t_i, e_i in zip(*np.nonzero(valid), strict=True):
+        r = {name: getattr(records, name)[s_i, t_i, e_i] for name in loop.EpisodeRecord._fields}
         row = {k: r[k] for k in ("reward", "steps", "total_steps", "sim_seconds", "replay_size", "critic_loss",
                                  "actor_loss", "path_length", "min_clearance")}
-        row.update(seed=cfg.seeds[s_i], episode=int(r["episode"]), outcome=int(r["outcome"]),
+        row.update(seed=cfg.seeds[s_i], env=int(e_i), episode=int(r["episode"]), outcome=int(r["outcome"]),
                    wall_seconds=wall_at_start + chunk_wall * (t_i + 1) / n_steps)
         row.update(zip(logs.REWARD_COLUMNS, r["components"], strict=True))
         if cfg.multi_objective:  # a scalar learner's record holds NaN there
