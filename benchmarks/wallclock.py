@@ -128,7 +128,8 @@ def run_plot(args) -> None:
     for c in curves:
         x = [p["seconds"] / 60 for p in c["points"]]
         y = [np.mean(p["success"]) for p in c["points"]]
-        ax.plot(x, y, marker="o", ms=3, label=f"{c['label']} ({len(c['seeds'])} seeds)")
+        n = len(c["seeds"])
+        ax.plot(x, y, marker="o", ms=3, label=f"{c['label']} ({n} seed{'s' if n > 1 else ''})")
     ax.axhline(0.9, color="grey", lw=0.5, ls="--")
     ax.axhline(0.8, color="grey", lw=0.5, ls=":")
     ax.set_xlabel("training wall-clock per seed (min, 2 cores)")

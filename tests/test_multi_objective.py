@@ -277,7 +277,9 @@ def test_config_inherits_the_base_algorithm_and_checks_mo_settings():
 
 # ----------------------------------------------------------------------------- training runs
 
+# One environment and one update per step: the most updates per episode, for a tiny budget.
 SMALL = {"agent.hidden": [32, 32], "agent.warmup_steps": 500, "agent.batch_size": 32, "agent.buffer_size": 20000,
+         "train.num_envs": 1, "agent.train_every": 1,
          "train.chunk_steps": 200, "env.timeout": 20.0, "train.tensorboard": False}
 SMOKE_EPISODES = 40
 

@@ -48,9 +48,21 @@ def policy_name(episodes: int) -> str:
     return f"policy-{episodes:08d}.npz"
 
 
-def _agent_template(agent, n_seeds: int):
+def _agent_template(agent, n_seeds: int, num_envs: int = 1):
+    """The agent states of a checkpoint: a seed axis, and with several environments per
+    seed an environment axis on the ``episode_state`` fields (as the training loop keeps them)."""
     one = jax.eval_shape(agent.init, jax.random.PRNGKey(0))
+    if num_envs > 1 and agent.episode_state:
+        one = one._replace(**{f: jax.ShapeDtypeStruct((num_envs, *getattr(one, f).shape), getattr(one, f).dtype)
+                              for f in agent.episode_state})
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct((n_seeds, *x.shape), x.dtype), one)
+
+
+def _first_env(agent, state, num_envs: int):
+    """Agent states (seed axis) with their ``episode_state`` fields as the first environment has them."""
+    if num_envs == 1 or not agent.episode_state:
+        return state
+    return state._replace(**{f: getattr(state, f)[:, 0] for f in agent.episode_state})
 
 
 def _policy_template(agent, n_seeds: int):
@@ -138,11 +150,12 @@ def policy_from_checkpoint(run_dir: Path, cfg: RunConfig, record: dict[str, Any]
     if record is None:
         raise ckpt.CheckpointError(f"no checkpoint in {ckpt_dir}")
     agent = make_agent(cfg.algo, cfg.agent)
-    template = _agent_template(agent, len(cfg.seeds))
+    template = _agent_template(agent, len(cfg.seeds), cfg.train.num_envs)
     n = len(jax.tree_util.tree_leaves(template))
     state, record = ckpt.load(ckpt_dir, template, adapt=lambda rec, leaves: leaves[:n], record=record)
     cfg = dataclasses.replace(cfg, episodes=int(record["episodes"]))
-    return cfg, agent, jax.vmap(agent.policy_params)(jax.tree.map(jnp.asarray, state))
+    state = _first_env(agent, jax.tree.map(jnp.asarray, state), cfg.train.num_envs)
+    return cfg, agent, jax.vmap(agent.policy_params)(state)
 
 
 def load_policy(run_dir: str | Path):
