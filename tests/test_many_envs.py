@@ -45,6 +45,7 @@ E = 4
 SETTINGS = {"agent.hidden": [16, 16], "agent.warmup_steps": 100, "agent.batch_size": 16, "agent.buffer_size": 2000,
             "agent.train_every": 2, "agent.gradient_steps": 3, "train.num_envs": E, "train.checkpoint_every": 3,
             "train.chunk_steps": 16, "env.timeout": 5.0, "train.tensorboard": False}
+OU = {"agent.exploration": "ou"}  # temporally correlated noise: a per-environment state
 EPISODES = 40  # 2N, N = 20 (not a multiple of checkpoint_every)
 
 
@@ -57,8 +58,9 @@ def cfg_of(algo: str = "mo-td3", episodes: int = EPISODES, seeds=(0, 1), **extra
 
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
-    """MO-TD3 (per-environment OU noise and preference), E = 4, seeds 0 and 1, 2N episodes."""
-    cfg = cfg_of()
+    """MO-TD3 with OU exploration (per-environment noise state and preference), E = 4,
+    seeds 0 and 1, 2N episodes."""
+    cfg = cfg_of(**OU)
     run_dir = tmp_path_factory.mktemp("straight") / "run"
     train(cfg, run_dir, progress=False)
     return cfg, run_dir
@@ -145,14 +147,20 @@ def test_every_algorithm_trains_with_several_envs(algo, tmp_path):
 
 def test_per_env_exploration_state_differs_between_envs(straight):
     """Each environment draws its own preference per episode (MO-TD3): the first episodes
-    of a seed's four environments have four different preferences."""
-    _, run_dir = straight
+    of a seed's four environments have four different preferences; each keeps its own OU
+    noise state."""
+    cfg, run_dir = straight
     rows = read_rows(run_dir)
     first = {}
     for r in rows:
         if r["seed"] == "0":
             first.setdefault(r["env"], tuple(r[k] for k in r if k.startswith("w_")))
     assert len(first) >= 2 and len(set(first.values())) == len(first)
+    carry, _ = final_carry(run_dir, cfg)
+    noise, w = np.asarray(carry.run.agent.noise), np.asarray(carry.run.agent.w)
+    assert noise.shape == (2, E, 2) and w.shape == (2, E, 4)  # one OU state and preference per environment
+    running = [tuple(x) for x in noise.reshape(-1, 2) if np.any(x != 0)]  # 0: restarted at the last step
+    assert len(running) >= E and len(set(running)) == len(running)
 
 
 # ----------------------------------------------------------------------------- resume, SIGKILL
@@ -187,7 +195,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(straight, compile_cach
     code = textwrap.dedent(f"""
         from morlnav.runs.config import build_config
         from morlnav.train.runner import train
-        settings = {dict(SETTINGS, **{"train.pareto_every": 0})!r}
+        settings = {dict(SETTINGS, **OU, **{"train.pareto_every": 0})!r}
         cfg = build_config("mo-td3", "B", preset="tuned", episodes={cfg.episodes}, seeds=[0, 1], settings=settings)
         train(cfg, {str(run_dir)!r}, progress=False)
     """)
