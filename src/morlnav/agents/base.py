@@ -88,6 +88,20 @@ class Agent(NamedTuple):
     episode_state: tuple[str, ...] = ()
 
 
+def max_updates_per_step(cfg: AgentSettings, num_envs: int) -> int:
+    """The most updates one step of ``num_envs`` transitions can make: a round of
+    ``gradient_steps`` at every multiple of ``train_every`` it crosses."""
+    return -(-num_envs // cfg.train_every) * cfg.gradient_steps
+
+
+def first_env_state(agent: Agent, state, axis: int = 0):
+    """``state`` with its ``episode_state`` fields as the first environment has them (index 0
+    of the environment axis ``axis``)."""
+    if not agent.episode_state:
+        return state
+    return state._replace(**{f: jnp.take(getattr(state, f), 0, axis=axis) for f in agent.episode_state})
+
+
 def optimiser(cfg: AgentSettings, lr: float | None = None) -> optax.GradientTransformation:
     """AdamW at ``lr`` (default ``cfg.lr``), with global-norm clipping first when ``max_grad_norm > 0``."""
     adam = optax.adamw(cfg.lr if lr is None else lr, weight_decay=cfg.weight_decay)

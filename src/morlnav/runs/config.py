@@ -28,6 +28,7 @@ from typing import Any
 import yaml
 
 from morlnav.agents import ALGORITHMS, get_algorithm, multi_objective_names
+from morlnav.agents.base import max_updates_per_step
 from morlnav.settings import ConfigError, as_dict, check, coerce, field_types, nearest, setting
 from morlnav.sim.params import MAX_EPISODE_STEPS, MAX_SUBSTEP_TRAVEL, MAX_SUBSTEPS, REWARD_VARIANTS, V_MAX, make_params
 from morlnav.sim.rewards import N_OBJECTIVES
@@ -238,7 +239,7 @@ def _validate(cfg: RunConfig) -> None:
     if t.num_envs > a.buffer_size:
         raise ConfigError(f"train.num_envs {t.num_envs} is larger than agent.buffer_size {a.buffer_size}: one step's "
                           "transitions must fit in the replay; lower train.num_envs")
-    per_step = -(-t.num_envs // a.train_every) * a.gradient_steps
+    per_step = max_updates_per_step(a, t.num_envs)
     if per_step > MAX_UPDATES_PER_STEP:
         raise ConfigError(f"agent.gradient_steps {a.gradient_steps} every agent.train_every {a.train_every} "
                           f"transitions with train.num_envs {t.num_envs} would make up to {per_step} updates per "

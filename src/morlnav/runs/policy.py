@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from morlnav.agents import make_agent
+from morlnav.agents.base import first_env_state
 from morlnav.files import atomic_write, stale_temporaries
 from morlnav.runs import checkpoint as ckpt
 from morlnav.runs.config import ConfigError, RunConfig, config_from_dict
@@ -56,13 +57,6 @@ def _agent_template(agent, n_seeds: int, num_envs: int = 1):
         one = one._replace(**{f: jax.ShapeDtypeStruct((num_envs, *getattr(one, f).shape), getattr(one, f).dtype)
                               for f in agent.episode_state})
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct((n_seeds, *x.shape), x.dtype), one)
-
-
-def _first_env(agent, state, num_envs: int):
-    """Agent states (seed axis) with their ``episode_state`` fields as the first environment has them."""
-    if num_envs == 1 or not agent.episode_state:
-        return state
-    return state._replace(**{f: getattr(state, f)[:, 0] for f in agent.episode_state})
 
 
 def _policy_template(agent, n_seeds: int):
@@ -154,7 +148,9 @@ def policy_from_checkpoint(run_dir: Path, cfg: RunConfig, record: dict[str, Any]
     n = len(jax.tree_util.tree_leaves(template))
     state, record = ckpt.load(ckpt_dir, template, adapt=lambda rec, leaves: leaves[:n], record=record)
     cfg = dataclasses.replace(cfg, episodes=int(record["episodes"]))
-    state = _first_env(agent, jax.tree.map(jnp.asarray, state), cfg.train.num_envs)
+    state = jax.tree.map(jnp.asarray, state)
+    if cfg.train.num_envs > 1:  # the environment axis follows the seed axis
+        state = first_env_state(agent, state, axis=1)
     return cfg, agent, jax.vmap(agent.policy_params)(state)
 
 

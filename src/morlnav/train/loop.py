@@ -45,7 +45,7 @@ import jax
 import jax.numpy as jnp
 
 from morlnav.agents import replay as rb
-from morlnav.agents.base import Agent, AgentSettings
+from morlnav.agents.base import Agent, AgentSettings, first_env_state, max_updates_per_step
 from morlnav.sim import core
 from morlnav.sim.core import OBS_SIZE
 from morlnav.sim.episode import EpisodeStats, add_step, start_stats
@@ -184,11 +184,9 @@ def episode_fields(agent: Agent, state) -> dict:
     return {f: getattr(state, f) for f in agent.episode_state}
 
 
-def env_view(agent: Agent, envs: Envs, state, e: int = 0):
-    """The agent's state as environment ``e`` sees it (its ``episode_state`` fields unbatched)."""
-    if envs.n == 1 or not agent.episode_state:
-        return state
-    return state._replace(**{f: v[e] for f, v in episode_fields(agent, state).items()})
+def env_view(agent: Agent, envs: Envs, state):
+    """The agent's state as its first environment sees it (its ``episode_state`` fields unbatched)."""
+    return state if envs.n == 1 else first_env_state(agent, state)
 
 
 def over_envs(agent: Agent, envs: Envs, fn, state, *per_env, shared_fields: bool = False):
@@ -247,12 +245,6 @@ def freeze(active, new: TrainCarry, old: TrainCarry) -> TrainCarry:
 
     kept = select(active, without_replay(new), without_replay(old))
     return kept._replace(run=kept.run._replace(replay=new.run.replay))
-
-
-def max_updates_per_step(cfg: AgentSettings, num_envs: int) -> int:
-    """The most updates one step of ``num_envs`` transitions can make: rounds of
-    ``gradient_steps`` at every multiple of ``train_every`` it crosses."""
-    return -(-num_envs // cfg.train_every) * cfg.gradient_steps
 
 
 def updates_due(cfg: AgentSettings, before, after, replay_size):
