@@ -18,7 +18,10 @@ import dataclasses
 import difflib
 import math
 import typing
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 FLOAT32_MAX = 3.4028234663852886e38
 INT32_RANGE = (-(2**31), 2**31 - 1)
@@ -26,6 +29,18 @@ INT32_RANGE = (-(2**31), 2**31 - 1)
 
 class ConfigError(ValueError):
     """A bad setting or request; the message names it and says what is allowed."""
+
+
+def read_yaml_mapping(path: Path, expected: str) -> dict:
+    """The mapping in the YAML file ``path``; a :class:`ConfigError` naming the file if it is
+    not valid YAML or not a mapping (``expected`` says what it should be, e.g. "a run config")."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path} is not valid YAML ({' '.join(str(exc).split())})") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} is not {expected}")
+    return data
 
 
 def setting(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,

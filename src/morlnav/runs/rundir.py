@@ -32,6 +32,7 @@ from morlnav.files import atomic_write
 from morlnav.runs import checkpoint as ckpt
 from morlnav.runs import logs
 from morlnav.runs.config import ConfigError, RunConfig, config_diff, config_from_dict
+from morlnav.settings import read_yaml_mapping
 
 CONFIG = "config.yaml"
 EPISODES = "episodes.csv"
@@ -54,13 +55,7 @@ def read_config(run_dir: str | Path) -> RunConfig:
     path = run_dir / CONFIG
     if not path.is_file():
         raise ConfigError(f"{run_dir} is not a training run (no {CONFIG})")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path} is not valid YAML ({' '.join(str(exc).split())})") from exc
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path} is not a morlnav run config")
-    return config_from_dict(data, where=str(path))
+    return config_from_dict(read_yaml_mapping(path, "a morlnav run config"), where=str(path))
 
 
 def write_config(run_dir: Path, cfg: RunConfig) -> None:
