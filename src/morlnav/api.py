@@ -10,6 +10,8 @@ evaluation from :mod:`morlnav.evaluate`, figures from :mod:`morlnav.report`).
     api.train(cfg, "runs/mo-td3_B")
     api.evaluate_run("runs/mo-td3_B", weights="safety")
     api.evaluate_policy(sb3_model, "B")  # any policy, on the same suite (morlnav.evaluate.external)
+    api.run_experiment(api.load_spec("paper"), "runs/paper")  # a grid (morlnav.experiment)
+    api.write_report("runs/paper")  # its report: runs/paper/report/index.html, report.md, results.tex
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from pathlib import Path
 
 from morlnav.evaluate import evaluate_front_run, evaluate_policy, evaluate_run, render_run, training_front
 from morlnav.evaluate.compare import compare_runs
+from morlnav.experiment import load_spec, run_experiment
+from morlnav.report.experiment_report import write_report
 from morlnav.report.figures import plot_runs
 from morlnav.report.pareto_report import pareto_report
 from morlnav.runs import ConfigError, RunConfig, build_config, load_policy, parse_set, read_config
@@ -34,5 +38,5 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
 
 
 __all__ = ["ConfigError", "RunConfig", "build_config", "compare_runs", "evaluate_front_run", "evaluate_policy",
-           "evaluate_run", "load_policy", "pareto_report", "parse_set", "plot_runs", "read_config", "render_run",
-           "train"]
+           "evaluate_run", "load_policy", "load_spec", "pareto_report", "parse_set", "plot_runs", "read_config",
+           "render_run", "run_experiment", "train", "write_report"]

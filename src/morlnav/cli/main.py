@@ -2,8 +2,9 @@
 
 Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eval``,
 ``compare`` and ``pareto`` (multi-objective against single-objective agents), ``plot``,
-``render`` (record episodes of a scripted policy to a GIF or MP4) and ``stages``
-(list the shipped stages and draw each one).
+``experiment`` (a grid of runs, e.g. the paper's comparison, on a process pool or Ray) and
+``report`` (its report), ``render`` (record episodes of a scripted policy to a GIF or MP4)
+and ``stages`` (list the shipped stages and draw each one).
 
 Every command checks its whole request before it writes, deletes or starts anything
 expensive. Every expected failure (bad input, a stage or checkpoint that cannot be read,
@@ -378,6 +379,78 @@ def plot(
     console = _console()
     for p in paths:
         console.print(f"wrote {escape(str(p))}")
+
+
+# ----------------------------------------------------------------------------- experiments
+
+
+def _spec_help() -> str:
+    from morlnav.experiment.spec import shipped_specs
+
+    return f"A shipped grid ({', '.join(shipped_specs())}) or a YAML spec file (docs/EXPERIMENTS.md)."
+
+
+@app.command()
+def experiment(
+    spec: Annotated[str, typer.Argument(help=_spec_help())],
+    out: Annotated[Path, typer.Option(help="Experiment folder: experiment.yaml, one run directory per cell, logs/.")],
+    backend: Annotated[str, typer.Option(help="local (a process pool on this machine) or ray.")] = "local",
+    workers: Annotated[int | None, typer.Option(help="local: cells trained at once (default: one per CPU).")] = None,
+    retries: Annotated[int, typer.Option(help="Times a cell whose worker died is tried again.")] = 2,
+    address: Annotated[str | None, typer.Option(
+        help="ray: HOST:PORT of a cluster started with 'ray start --head' (default: a Ray started here).")] = None,
+    cpus_per_cell: Annotated[float, typer.Option(help="ray: CPUs each cell's task asks for.")] = 1.0,
+    gpus_per_cell: Annotated[float, typer.Option(help="ray: GPUs each cell's task asks for.")] = 0.0,
+    force: Annotated[bool, typer.Option(help="Run this grid in --out although it records another (cells whose "
+                                             "config changed start over).")] = False,
+    report: Annotated[bool, typer.Option(help="Then write the report to OUT/report (morlnav report).")] = False,
+) -> None:
+    """Train a grid of runs (the paper's comparison, or your own), resumable; then, with --report, the report."""
+    from morlnav.experiment import LocalBackend, RayBackend, load_spec, run_experiment
+
+    if backend not in ("local", "ray"):
+        _fail(f"--backend must be local or ray, got {backend!r}")
+    if workers is not None and backend == "ray":
+        _fail("--workers is for --backend local; with ray, give --cpus-per-cell")
+    if address is not None and backend != "ray":
+        _fail("--address is for --backend ray")
+    grid = load_spec(spec)
+    runner = LocalBackend(workers) if backend == "local" else RayBackend(address, cpus_per_cell, gpus_per_cell)
+    _check_folder(out, "--out")
+    console = _console()
+    try:
+        results = run_experiment(grid, out, backend=runner, retries=retries, force=force, console=console)
+    except KeyboardInterrupt:
+        typer.echo(f"stopped: every completed segment is kept; run the same command again to continue {out}",
+                   err=True)
+        raise typer.Exit(130) from None
+    trained = sum(r.attempts > 0 for r in results)
+    console.print(f"experiment {escape(grid.name)}: {len(results)} cells done ({trained} trained now, "
+                  f"{len(results) - trained} finished earlier) in {escape(str(out))}")
+    if report:
+        _write_report(out, out / "report", console)
+
+
+def _write_report(exp_dir: Path, report_out: Path, console, episodes: int = 100) -> None:
+    from morlnav.report.experiment_report import write_report
+
+    for p in write_report(exp_dir, report_out, episodes=episodes, console=console):
+        console.print(f"wrote {escape(str(p))}")
+
+
+@app.command(name="report")
+def report_(
+    exp_dir: Annotated[Path, typer.Argument(help="An experiment folder (morlnav experiment ... --out DIR).")],
+    out: Annotated[Path | None, typer.Option(help="Report folder (default: DIR/report).")] = None,
+    episodes: Annotated[int, typer.Option(help="Suite episodes per seed of each cell's evaluation.")] = 100,
+) -> None:
+    """The experiment's report: index.html, report.md with its figures, results.tex (tables for a paper)."""
+    from morlnav.experiment import read_experiment
+
+    read_experiment(exp_dir)  # an experiment there, before anything is evaluated
+    report_out = out if out is not None else exp_dir / "report"
+    _check_folder(report_out, "--out")
+    _write_report(exp_dir, report_out, _console(), episodes)
 
 
 DEMO_EPISODES = 1000  # ~2 minutes of training on 2 cores with the tuned preset (16 environments)

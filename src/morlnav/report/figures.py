@@ -330,6 +330,21 @@ def paper_results() -> dict:
     return json.loads((files("morlnav") / "data" / "paper_results.json").read_text())
 
 
+def best_windows(run: Run, window: int = 100, n: int = TOP_N) -> list[tuple[int, float]]:
+    """The run's ``n`` best per-window mean rewards (mean over seeds) as ``(window's last
+    episode, reward)``, best first (ties: the earlier window)."""
+    curve = _curve(run, "reward", _effective_window(run, window))
+    valid = np.flatnonzero(np.isfinite(curve.mean))
+    best = valid[np.argsort(-curve.mean[valid], kind="stable")][:n]
+    return [(int(curve.ends[i]), float(curve.mean[i])) for i in best]
+
+
+def reward_windows(run: Run, window: int = 100) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per seed, the per-window mean reward: ``{seed: (window ends, means)}``."""
+    w = _effective_window(run, window)
+    return {seed: window_means(cols["reward"], w) for seed, cols in run.episodes.items()}
+
+
 def best_episodes_table(runs: Sequence[Run], out_dir: str | os.PathLike, window: int = 100) -> Path:
     """Each run's four best per-window mean rewards (mean over seeds) beside the paper's four for its stage and algo.
 
@@ -343,10 +358,7 @@ def best_episodes_table(runs: Sequence[Run], out_dir: str | os.PathLike, window:
     rows = []
     for run in runs:
         w = _effective_window(run, window)
-        curve = _curve(run, "reward", w)
-        valid = np.flatnonzero(np.isfinite(curve.mean))
-        best = valid[np.argsort(-curve.mean[valid], kind="stable")][:TOP_N]
-        ours = [(int(curve.ends[i]), float(curve.mean[i])) for i in best]
+        ours = best_windows(run, window)
         top = paper["top4"].get(run.stage, {}).get(run.algo.lower(), {"episodes": [], "rewards": []})
         theirs = list(zip(top["episodes"], top["rewards"], strict=True))[:TOP_N]
         blank = [("", "")]

@@ -1,0 +1,408 @@
+"""``morlnav report DIR``: an experiment beside the paper's results, as one document.
+
+Every trained cell is evaluated on its stage's fixed suite (greedy, ``episodes`` per seed);
+the evaluation is cached beside the run (``eval.json``; for a multi-objective cell also
+``eval_preferences.json`` and ``front.json``) and computed again only when the run's
+newest checkpoint is another one. The report folder gets:
+
+- ``index.html``: one self-contained page (figures embedded, nothing referenced outside it);
+- ``report.md`` with its figures (``figures/*.png``, each with the CSV of its numbers);
+- ``results.tex``: the tables in booktabs form; ``results.json``: the numbers behind them.
+
+Contents: the grid, the paper's Figs. 5-6 per stage (reward per 100 episodes, band over
+seeds), Fig. 7's panel per cell, the four best episodes beside the paper's, the suite table
+(mean ± 95% CI over seeds), wall-clock and environment steps per cell, the paper's four
+findings checked one by one, and for multi-objective cells the comparison with the
+single-objective agents and the front with them on it.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES
+from morlnav.evaluate.compare import COLUMNS as COMPARE_COLUMNS
+from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.evaluate.suite import check_episodes, format_mean_ci
+from morlnav.experiment.directory import read_experiment
+from morlnav.experiment.spec import Cell
+from morlnav.files import format_number, write_json
+from morlnav.report.document import Image, Section, Table, write_document
+from morlnav.report.figures import (
+    Run,
+    best_episodes_table,
+    best_windows,
+    load_run,
+    paper_results,
+    reward_curves,
+    reward_windows,
+    stage_label,
+    training_panel,
+)
+from morlnav.report.pareto_figures import front_figure
+from morlnav.runs import checkpoint as ckpt
+from morlnav.runs.config import ConfigError
+from morlnav.runs.rundir import CHECKPOINTS
+from morlnav.sim.rewards import OBJECTIVES
+
+WINDOW = 100  # episodes per point, as the paper's curves
+TOP_N = 4
+FRONT_GRID = 3  # the front: the simplex grid with 3 partitions (20 preferences)
+PAPER_ALGOS = ("ddpg", "td3", "dqn")  # the paper's order of best reward
+COLLISION_WINDOW = 1000  # training episodes (per seed, the last ones) in which collisions are counted
+FREQUENT = 0.10  # "frequent": at least one training episode in ten ends in a collision
+SUITE_COLUMNS = COMPARE_COLUMNS[:8]  # success .. smoothness
+
+
+# ----------------------------------------------------------------------------- evaluations, cached
+
+
+def _checkpoint_id(run_dir: Path) -> str | None:
+    record = ckpt.latest(run_dir / CHECKPOINTS)
+    return None if record is None else f"{record['file']} {record.get('policy_sha256') or record['sha256']}"
+
+
+def cached(run_dir: Path, name: str, key: dict, compute: Callable[[], dict]) -> dict:
+    """``run_dir/name``, computed again when the run's newest checkpoint or ``key`` changed."""
+    ident = {"checkpoint": _checkpoint_id(run_dir), **key}
+    path = run_dir / name
+    try:
+        data = json.loads(path.read_text())
+        if data.get("cache") == ident:
+            return data
+    except (OSError, ValueError, AttributeError):
+        pass
+    data = compute()
+    data["cache"] = ident
+    write_json(data, path)
+    return data
+
+
+class _CellResults:
+    """A trained cell: its run (episodes), checkpoint record and suite evaluations."""
+
+    def __init__(self, cell: Cell, run_dir: Path, episodes: int):
+        self.cell, self.dir, self.cfg = cell, run_dir, cell.config
+        self.run: Run = load_run(run_dir)
+        self.record = ckpt.latest(run_dir / CHECKPOINTS)
+        key = {"episodes": episodes}
+        self.eval = cached(run_dir, "eval.json", key, lambda: evaluate_run(run_dir, episodes))
+        self.preferences, self.front = {}, None
+        if self.cfg.multi_objective:
+            others = [p for p in COMPARE_PREFERENCES if p != "balanced"]
+            prefs = cached(run_dir, "eval_preferences.json", key, lambda: {
+                p: evaluate_run(run_dir, episodes, weights=NAMED_PREFERENCES[p]) for p in others})
+            self.preferences = {"balanced": self.eval, **{p: prefs[p] for p in others}}
+            self.front = cached(run_dir, "front.json", {**key, "grid": FRONT_GRID},
+                                lambda: evaluate_front_run(run_dir, grid=FRONT_GRID, episodes=episodes))
+
+    @property
+    def name(self) -> str:
+        return self.cell.name
+
+    @property
+    def algo(self) -> str:
+        return self.cfg.algo
+
+    @property
+    def stage(self) -> str:
+        return stage_label(self.cfg.env.stage)
+
+    @property
+    def done(self) -> int:
+        return int(self.record["episodes"])
+
+    @property
+    def wall_minutes(self) -> float:
+        return float(self.record.get("wall_seconds", float("nan"))) / 60
+
+    @property
+    def env_steps(self) -> int:
+        return int(sum(self.record.get("total_steps", [])))
+
+    def vector_return(self, summary: dict | None = None) -> list[float]:
+        s = summary or self.eval
+        return [s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
+
+
+# ----------------------------------------------------------------------------- the paper's findings
+
+
+def _fmt(x: float, digits: int = 0) -> str:
+    return format_number(x, digits).replace("-", "−")
+
+
+def _by(cells: list[_CellResults]) -> dict[tuple[str, str], _CellResults]:
+    return {(c.algo, c.stage): c for c in cells}
+
+
+def _best(c: _CellResults) -> float:
+    return best_windows(c.run, WINDOW, 1)[0][1]
+
+
+def _paper_best(algo: str, stage: str) -> float | None:
+    top = paper_results()["top4"].get(stage, {}).get(algo)
+    return None if not top else top["rewards"][0]  # the paper's rank 1 (its list is best first)
+
+
+def _verdict(results: list[bool]) -> str:
+    if not results:
+        return "not checked"
+    return "holds" if all(results) else ("partly holds" if any(results) else "does not hold")
+
+
+def _finding_order(cells) -> dict:
+    by = _by(cells)
+    stages = sorted({s for (_, s) in by if all((a, s) in by for a in PAPER_ALGOS)})
+    checks, parts = [], []
+    for s in stages:
+        best = {a: _best(by[(a, s)]) for a in PAPER_ALGOS}
+        ok = best["ddpg"] > best["td3"] > best["dqn"]
+        checks.append(ok)
+        order = " > ".join(a.upper() for a in sorted(best, key=best.get, reverse=True))
+        paper = ", ".join(f"{a.upper()} {_fmt(_paper_best(a, s))}" for a in PAPER_ALGOS
+                          if _paper_best(a, s) is not None)
+        parts.append(f"stage {s}: {order} ("
+                     + ", ".join(f"{a.upper()} {_fmt(best[a])}" for a in PAPER_ALGOS)
+                     + (f"; paper: {paper}" if paper else "") + ")")
+    why = "; ".join(parts) if parts else "needs DQN, DDPG and TD3 on a stage"
+    return {"finding": "DDPG > TD3 > DQN in best reward on both stages", "verdict": _verdict(checks),
+            "numbers": why, "measure": f"best mean reward over a window of {WINDOW} episodes (mean over seeds)"}
+
+
+def _finding_stages(cells) -> dict:
+    by = _by(cells)
+    checks, parts = [], []
+    for a in PAPER_ALGOS:
+        if (a, "A") in by and (a, "B") in by:
+            best_a, best_b = _best(by[(a, "A")]), _best(by[(a, "B")])
+            succ_a = by[(a, "A")].eval["across_seeds"]["success_rate"]["mean"]
+            succ_b = by[(a, "B")].eval["across_seeds"]["success_rate"]["mean"]
+            checks.append(best_b > best_a)
+            parts.append(f"{a.upper()}: B {_fmt(best_b)} vs A {_fmt(best_a)} (suite success B {succ_b:.0%}, "
+                         f"A {succ_a:.0%})")
+    return {"finding": "stage B scores higher than stage A", "verdict": _verdict(checks),
+            "numbers": "; ".join(parts) if parts else "needs stages A and B",
+            "measure": f"best mean reward over a window of {WINDOW} episodes, B against A, per algorithm"}
+
+
+def _collision_share(c: _CellResults) -> float:
+    outcomes = np.concatenate([cols["outcome"][-COLLISION_WINDOW:] for cols in c.run.episodes.values()])
+    return float(np.isin(outcomes, ("COLLISION_WALL", "COLLISION_OBSTACLE")).mean())
+
+
+def _finding_collisions(cells) -> dict:
+    paper = [c for c in cells if c.algo in PAPER_ALGOS]
+    checks = [_collision_share(c) >= FREQUENT for c in paper]
+    parts = [f"{c.algo.upper()} {c.stage}: {_collision_share(c):.0%} in training, "
+             f"{c.eval['across_seeds']['collision_rate']['mean']:.0%} on the suite" for c in paper]
+    return {"finding": "collisions stay frequent for all three", "verdict": _verdict(checks),
+            "numbers": "; ".join(parts) if parts else "needs DQN, DDPG or TD3",
+            "measure": f"share of collisions in each seed's last {COLLISION_WINDOW} training episodes (with "
+                       f"exploration); frequent: at least {FREQUENT:.0%}"}
+
+
+def stability(run: Run) -> float:
+    """How much the reward curve moves once learning has settled: the standard deviation of
+    the per-window mean reward over the second half of training, averaged over seeds
+    (lower is more stable)."""
+    spreads = []
+    for ends, means in reward_windows(run, WINDOW).values():
+        half = means[ends > ends[-1] / 2] if len(ends) else means
+        if np.isfinite(half).sum() >= 2:
+            spreads.append(float(np.nanstd(half, ddof=1)))
+    return float(np.mean(spreads)) if spreads else float("nan")
+
+
+def _finding_stable(cells) -> dict:
+    by = _by(cells)
+    stages = sorted({s for (_, s) in by if all((a, s) in by for a in PAPER_ALGOS)})
+    checks, parts = [], []
+    for s in stages:
+        spread = {a: stability(by[(a, s)].run) for a in PAPER_ALGOS}
+        checks.append(min(spread, key=spread.get) == "td3")
+        parts.append(f"stage {s}: " + ", ".join(f"{a.upper()} {_fmt(spread[a])}" for a in PAPER_ALGOS))
+    return {"finding": "TD3's curve is the most stable", "verdict": _verdict(checks),
+            "numbers": "; ".join(parts) if parts else "needs DQN, DDPG and TD3 on a stage",
+            "measure": f"standard deviation of the mean reward per {WINDOW} episodes over the second half of "
+                       "training, mean over seeds (lower: more stable)"}
+
+
+def findings(cells: list[_CellResults]) -> list[dict]:
+    """The paper's four findings, each with our verdict and the numbers behind it."""
+    single = [c for c in cells if not c.cfg.multi_objective]
+    return [f(single) for f in (_finding_order, _finding_stages, _finding_collisions, _finding_stable)]
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def _grid_table(exp, results: dict[str, _CellResults]) -> Table:
+    rows = []
+    for cell in exp.cells:
+        c = results.get(cell.name)
+        cfg = cell.config
+        state = "not trained" if c is None else f"{c.done}/{cfg.episodes}"
+        rows.append([cell.name, cfg.algo, stage_label(cfg.env.stage), cfg.preset, ",".join(map(str, cfg.seeds)),
+                     state, ", ".join(f"{k}={v}" for k, v in cell.settings.items()) or "—"])
+    return Table("The grid", ["cell", "algorithm", "stage", "preset", "seeds", "episodes", "settings"], rows,
+                 "grid", align="lllllrl")
+
+
+def _mean_ci_cells(summary: dict, columns) -> list[str]:
+    """``mean ± 95% CI`` of each ``(key, label, percent?)`` column of a suite summary."""
+    return [format_mean_ci(summary["across_seeds"][k], pct, 1 if pct else 2) for k, _, pct in columns]
+
+
+def _suite_table(cells: list[_CellResults], episodes: int) -> Table:
+    rows = [[c.name, *_mean_ci_cells(c.eval, SUITE_COLUMNS)] for c in cells]
+    note = (f"{episodes} suite episodes per seed on the cell's stage, greedy policy (multi-objective cells at the "
+            "balanced preference); mean ± 95% CI over seeds (Student t).")
+    return Table("Suite results", ["cell", *(label for _, label, _ in SUITE_COLUMNS)], rows, "suite", note)
+
+
+def _wallclock_table(cells: list[_CellResults]) -> Table:
+    rows = []
+    for c in cells:
+        steps_per_s = c.env_steps / (c.wall_minutes * 60) if c.wall_minutes > 0 else float("nan")
+        rows.append([c.name, str(len(c.cfg.seeds)), str(c.done), f"{c.env_steps:,}", _fmt(c.wall_minutes, 1),
+                     f"{steps_per_s:,.0f}"])
+    return Table("Training cost", ["cell", "seeds", "episodes", "env steps (all seeds)", "wall-clock (min)",
+                                   "env steps/s"], rows, "cost",
+                 "Wall-clock of the cell's training (its seeds together, in one program), across resumes; "
+                 "evaluations not included.")
+
+
+def _best_table(cells: list[_CellResults]) -> Table:
+    rows = []
+    for c in cells:
+        ours = best_windows(c.run, WINDOW, TOP_N)
+        top = paper_results()["top4"].get(c.stage, {}).get(c.algo, {"episodes": [], "rewards": []})
+        theirs = list(zip(top["episodes"], top["rewards"], strict=True))
+        for rank in range(max(len(ours), len(theirs))):
+            mine = ours[rank] if rank < len(ours) else ("", float("nan"))
+            paper = theirs[rank] if rank < len(theirs) else ("", None)
+            rows.append([c.name, str(rank + 1), str(mine[0]), _fmt(mine[1]), str(paper[0]),
+                         "—" if paper[1] is None else _fmt(paper[1])])
+    return Table("The four best episodes beside the paper's", ["cell", "rank", "episode", "reward",
+                                                                "paper episode", "paper reward"], rows, "best",
+                 f"Ours: the best mean rewards over windows of {WINDOW} episodes (mean over seeds), labelled by "
+                 "the window's last episode. " + " ".join(paper_results()["notes"][:2]), align="lrrrrr")
+
+
+def _findings_table(found: list[dict]) -> Table:
+    return Table("The paper's findings, checked", ["finding", "verdict", "numbers"],
+                 [[f["finding"], f"**{f['verdict']}**", f["numbers"]] for f in found], "findings", align="lll")
+
+
+def _compare_table(stage: str, cells: list[_CellResults]) -> Table:
+    rows = []
+    for c in cells:
+        variants = [(None, c.eval)] if not c.cfg.multi_objective else list(c.preferences.items())
+        for pref, s in variants:
+            rows.append([c.name + (f" @ {pref}" if pref else ""), *_mean_ci_cells(s, COMPARE_COLUMNS)])
+    return Table(f"Single- against multi-objective agents, stage {stage}",
+                 ["agent", *(label for _, label, _ in COMPARE_COLUMNS)], rows, f"compare-{stage}",
+                 "Multi-objective cells at the balanced, safety-heavy and speed-heavy preferences; the same suite "
+                 "episodes for every row.")
+
+
+# ----------------------------------------------------------------------------- the report
+
+
+def _trained(exp_dir: Path, cell: Cell) -> bool:
+    try:
+        return ckpt.latest(exp_dir / cell.name / CHECKPOINTS) is not None
+    except ckpt.CheckpointError:
+        return False
+
+
+def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes: int = 100,
+                 console=None) -> list[Path]:
+    """Evaluate (or read the cached evaluations of) every trained cell of the experiment in
+    ``exp_dir`` and write the report into ``out`` (default ``exp_dir/report``); returns the
+    paths of ``index.html``, ``report.md``, ``results.tex`` and ``results.json``."""
+    exp_dir = Path(exp_dir)
+    exp = read_experiment(exp_dir)
+    check_episodes(episodes)
+    out = Path(out) if out is not None else exp_dir / "report"
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
+    trained = [c for c in exp.cells if _trained(exp_dir, c)]
+    if not trained:
+        raise ConfigError(f"no cell of the experiment in {exp_dir} has a checkpoint yet; run 'morlnav experiment "
+                          f"{exp.source} --out {exp_dir}' first")
+    results = {}
+    for cell in trained:
+        if console is not None:
+            console.print(f"evaluating {cell.name} ...")
+        results[cell.name] = _CellResults(cell, exp_dir / cell.name, episodes)
+    cells = list(results.values())
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+
+    found = findings(cells)
+    sections = [Section("The grid").add(_grid_table(exp, results))]
+    single = [c for c in cells if not c.cfg.multi_objective]
+    curves = Section("Reward during training (the paper's Figs. 5–6)")
+    if single:
+        for png in reward_curves([c.run for c in single], figures, WINDOW)[::2]:
+            stage = png.stem.removeprefix("reward_curves_")
+            curves.add(Image(f"figures/{png.name}", f"Stage {stage}: mean reward per {WINDOW} episodes, mean over "
+                                                    "seeds, shaded from the lowest to the highest seed."))
+        best_episodes_table([c.run for c in single], figures, WINDOW)
+    sections.append(curves)
+    panels = Section("Training per cell (the paper's Fig. 7)")
+    for c in cells:
+        png = training_panel(c.run, figures, WINDOW, name=f"panel_{c.name}")
+        panels.add(Image(f"figures/{png.name}", f"{c.name}: cumulative outcomes, critic loss, actor loss and reward "
+                                                f"per {WINDOW} episodes."))
+    sections.append(panels)
+    if single:
+        sections.append(Section("The four best episodes").add(_best_table(single)))
+    sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes)))
+    sections.append(Section("Training cost").add(_wallclock_table(cells)))
+    checked = Section("The paper's findings, checked").add(_findings_table(found))
+    for f in found:
+        checked.add(f"**{f['finding']}** ({f['verdict']}), measured as: {f['measure']}.")
+    sections.append(checked)
+    multi = [c for c in cells if c.cfg.multi_objective]
+    if multi:
+        sections.append(_multi_section(cells, multi, figures))
+
+    title = f"morlnav experiment {exp.name}"
+    when = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
+    intro = [f"{exp.description or exp.name}. {len(trained)} of {len(exp.cells)} cells trained; written {when} by "
+             f"`morlnav report` from `{exp_dir}`.",
+             f"The paper's numbers: {paper_results()['source']}"]
+    if len(trained) < len(exp.cells):
+        intro.append("Not trained yet: " + ", ".join(c.name for c in exp.cells if c not in trained) + ".")
+    paths = write_document(out, title, intro, sections, f"{title}: tables ({when})")
+    paths.append(write_json({"experiment": exp.name, "episodes": episodes, "findings": found,
+                             "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
+                                                "episodes": c.done, "env_steps": c.env_steps,
+                                                "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),
+                                                "stability": stability(c.run),
+                                                "suite": c.eval["across_seeds"]} for c in cells}},
+                            out / "results.json"))
+    return paths
+
+
+def _multi_section(cells: list[_CellResults], multi: list[_CellResults], figures: Path) -> Section:
+    section = Section("Multi-objective cells")
+    for stage in sorted({c.stage for c in multi}):
+        on_stage = [c for c in cells if c.stage == stage]
+        section.add(_compare_table(stage, on_stage))
+    for c in multi:
+        against = [o for o in cells
+                   if o.stage == c.stage and not o.cfg.multi_objective and o.cfg.preset == c.cfg.preset]
+        png = front_figure(c.front, figures, [(o.name, o.vector_return()) for o in against], name=f"front_{c.name}")[0]
+        section.add(Image(f"figures/{png.name}", f"{c.name}: the front over {len(c.front['weights'])} preferences "
+                                                 "(mean vector return over seeds) with the single-objective cells of "
+                                                 "its stage on it."))
+    return section

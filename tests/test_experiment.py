@@ -1,0 +1,444 @@
+"""Experiments: the spec, the grid through the local and the Ray backend (the same episodes
+as ``morlnav train``), resuming after a killed worker, Ctrl-C, a finished grid trains
+nothing, a changed grid is refused unless --force, and the bad inputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from morlnav import api
+from morlnav.cli.main import app
+from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
+from morlnav.experiment.cells import read_progress
+from morlnav.runs.config import ConfigError
+
+runner = CliRunner()
+
+TINY_SETTINGS = {"agent.warmup_steps": 100, "agent.batch_size": 32, "agent.buffer_size": 2000,
+                 "agent.hidden": [16, 16], "train.checkpoint_every": 2, "train.num_envs": 2,
+                 "train.chunk_steps": 200, "train.tensorboard": False}
+
+
+def tiny_spec(path: Path, algorithms=("dqn", "td3"), episodes=6, **extra) -> Path:
+    spec = {"name": "tiny", "algorithms": list(algorithms), "stages": ["empty"], "seeds": [0, 1],
+            "episodes": episodes, "settings": dict(TINY_SETTINGS), **extra}
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def rows_without_wall(path: Path) -> list[dict]:
+    with path.open() as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        r.pop("wall_seconds")
+    return rows
+
+
+def cli(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "morlnav.cli.main", *map(str, args)], capture_output=True,
+                          text=True, timeout=600)
+
+
+# ----------------------------------------------------------------------------- the spec
+
+
+def test_shipped_paper_grids():
+    assert {"paper", "paper-reference", "paper-morl"} <= set(shipped_specs())
+    paper = load_spec("paper")
+    assert [c.name for c in paper.cells] == ["dqn_A_tuned", "dqn_B_tuned", "ddpg_A_tuned", "ddpg_B_tuned",
+                                             "td3_A_tuned", "td3_B_tuned"]
+    assert all(c.config.episodes == 4000 and c.config.seeds == (0, 1, 2) for c in paper.cells)
+    assert {c.config.preset for c in load_spec("paper-reference").cells} == {"reference"}
+    morl = load_spec("paper-morl")
+    assert len(morl.cells) == 12 and {"mo-td3_B_tuned", "envelope-dqn_A_tuned"} <= {c.name for c in morl.cells}
+
+
+def test_spec_overrides_and_stage_files(tmp_path):
+    stage = tmp_path / "stages" / "mine.yaml"
+    stage.parent.mkdir()
+    stage.write_text(Path(api.__file__).with_name("stages").joinpath("empty.yaml").read_text())
+    data = {"algorithms": ["dqn", "td3"], "stages": ["empty", "stages/mine.yaml"], "presets": ["tuned", "reference"],
+            "seeds": [3, 4], "episodes": 50, "settings": {"agent.gamma": 0.95},
+            "overrides": [{"algorithm": "td3", "stage": "empty", "settings": {"agent.policy_delay": 3},
+                           "episodes": 70}]}
+    exp = parse_spec(data, str(tmp_path / "spec.yaml"), folder=tmp_path)
+    assert len(exp.cells) == 8
+    cells = {c.name: c for c in exp.cells}
+    assert set(cells) >= {"dqn_mine_reference", "td3_empty_tuned"}
+    assert cells["td3_empty_tuned"].config.agent.policy_delay == 3
+    assert cells["td3_empty_tuned"].config.episodes == 70 and cells["td3_empty_reference"].config.episodes == 70
+    assert cells["td3_mine_tuned"].config.agent.policy_delay == 2 and cells["td3_mine_tuned"].config.episodes == 50
+    assert all(c.config.agent.gamma == 0.95 and c.config.seeds == (3, 4) for c in exp.cells)
+    assert cells["dqn_mine_tuned"].config.env.stage == str(stage.resolve())
+    # a cell is what `train` would build from the same request
+    assert cells["td3_empty_tuned"].config == api.build_config(
+        "td3", "empty", preset="tuned", episodes=70, seeds=[3, 4],
+        settings={"agent.gamma": 0.95, "agent.policy_delay": 3})
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"algorithms": ["dqn", "sac"]}, "algorithms (sac)"),
+    ({"stages": ["nowhere"]}, "stages (nowhere)"),
+    ({"presets": ["fast"]}, "presets (fast)"),
+    ({"settings": {"agent.lrr": 0.1}}, "agent.lrr"),
+    ({"settings": {"agent.policy_delay": 2}}, "policy_delay"),  # TD3's, not DQN's
+    ({"seeds": [0, 0]}, "seeds"),
+    ({"episodes": 0}, "episodes"),
+    ({"colour": "red"}, "colour"),
+    ({"overrides": [{"algorithm": "ddpg", "settings": {}}]}, "overrides[0].algorithm"),
+    ({"overrides": [{"stage": "empty", "speed": 1}]}, "overrides[0]"),
+])
+def test_bad_spec_names_the_field_and_the_file(tmp_path, change, field):
+    spec = tiny_spec(tmp_path / "grid.yaml")
+    data = yaml.safe_load(spec.read_text())
+    data.update(change)
+    spec.write_text(yaml.safe_dump(data))
+    result = runner.invoke(app, ["experiment", str(spec), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    line = result.output.strip()
+    assert line.startswith("error: ") and "\n" not in line
+    assert str(spec.resolve()) in line and field in line
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+def test_bad_requests(tmp_path, monkeypatch):
+    spec = tiny_spec(tmp_path / "grid.yaml")
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["experiment", str(spec), "--out", str(out), "--workers", "0"])
+    assert result.exit_code == 2 and "--workers must be >= 1" in result.output
+    result = runner.invoke(app, ["experiment", "nosuchgrid", "--out", str(out)])
+    assert result.exit_code == 2 and "paper" in result.output and "nosuchgrid" in result.output
+    t0 = time.perf_counter()
+    result = runner.invoke(app, ["experiment", str(spec), "--out", str(out), "--backend", "ray",
+                                 "--address", "127.0.0.1:9"])
+    assert result.exit_code == 2 and "cannot reach the Ray cluster at 127.0.0.1:9" in result.output
+    assert time.perf_counter() - t0 < 10
+    result = runner.invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 2 and "holds no experiment" in result.output and "morlnav experiment" in result.output
+    monkeypatch.setitem(sys.modules, "ray", None)  # Ray not installed
+    result = runner.invoke(app, ["experiment", str(spec), "--out", str(out), "--backend", "ray"])
+    assert result.exit_code == 2 and 'pip install -e ".[ray]"' in result.output
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- running grids
+
+
+@pytest.fixture(scope="module")
+def direct(tmp_path_factory):
+    """Each cell of the tiny grid trained by `train` itself, in this process."""
+    root = tmp_path_factory.mktemp("direct")
+    exp = load_spec(tiny_spec(root / "grid.yaml"))
+    return {c.name: api.train(c.config, root / c.name, progress=False) / "episodes.csv" for c in exp.cells}
+
+
+@pytest.fixture(scope="module")
+def local_grid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("local")
+    spec = tiny_spec(root / "grid.yaml")
+    done = cli("experiment", spec, "--out", root / "out", "--workers", "2")
+    assert done.returncode == 0, done.stderr + done.stdout
+    return root, spec, done
+
+
+def test_local_backend_gives_the_episodes_of_train(local_grid, direct):
+    root, _, done = local_grid
+    exp = read_experiment(root / "out")
+    assert [c.name for c in exp.cells] == ["dqn_empty_tuned", "td3_empty_tuned"]
+    for name, path in direct.items():
+        ours = rows_without_wall(root / "out" / name / "episodes.csv")
+        assert len(ours) == 12 and ours == rows_without_wall(path)
+        assert read_progress(root / "out" / name)["episodes"] == 6
+    assert "dqn_empty_tuned: done" in done.stdout and "2 trained now" in done.stdout
+
+
+def test_a_finished_grid_trains_nothing(local_grid):
+    root, spec, _ = local_grid
+    csvs = sorted((root / "out").glob("*/episodes.csv"))
+    before = [(p.stat().st_mtime_ns, p.read_bytes()) for p in csvs]
+    again = cli("experiment", spec, "--out", root / "out")
+    assert again.returncode == 0, again.stderr
+    assert "0 trained now, 2 finished earlier" in again.stdout and "started" not in again.stdout
+    assert [(p.stat().st_mtime_ns, p.read_bytes()) for p in csvs] == before
+
+
+def test_another_grid_in_the_folder_is_refused_unless_force(local_grid, tmp_path, direct):
+    root, spec, _ = local_grid
+    out = tmp_path / "out"
+    subprocess.run(["cp", "-r", str(root / "out"), str(out)], check=True)
+    changed = tiny_spec(tmp_path / "changed.yaml", overrides=[{"algorithm": "td3", "settings": {"agent.tau": 0.01}}])
+    result = runner.invoke(app, ["experiment", str(changed), "--out", str(out)])
+    assert result.exit_code == 2
+    assert "records another grid" in result.output and "td3_empty_tuned: agent.tau" in result.output
+    dqn_before = (out / "dqn_empty_tuned" / "episodes.csv").read_bytes()
+    forced = cli("experiment", changed, "--out", out, "--force", "--workers", "1")
+    assert forced.returncode == 0, forced.stderr + forced.stdout
+    assert "dqn_empty_tuned: finished earlier" in forced.stdout  # its config did not change: kept
+    assert (out / "dqn_empty_tuned" / "episodes.csv").read_bytes() == dqn_before
+    assert read_experiment(out).cell("td3_empty_tuned").config.agent.tau == 0.01
+    assert api.read_config(out / "td3_empty_tuned").agent.tau == 0.01  # retrained under the new config
+    assert len(rows_without_wall(out / "td3_empty_tuned" / "episodes.csv")) == 12
+
+
+def _wait_for(predicate, timeout=300.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError("timed out")
+
+
+def _lock_pid(run_dir: Path) -> int | None:
+    """The pid of the worker training into ``run_dir`` (its lock says "pid N on HOST ...")."""
+    try:
+        found = re.match(r"pid (\d+) ", (run_dir / ".lock").read_text())
+    except OSError:
+        return None
+    return int(found.group(1)) if found else None
+
+
+def _mid_cell(run_dir: Path, total: int):
+    info = read_progress(run_dir)
+    return info is not None and 2 <= info["episodes"] < total and _lock_pid(run_dir) is not None
+
+
+def _grid_in_the_background(tmp_path, algo: str, episodes: int, *args):
+    """A one-cell grid started by the command line; returns once its cell is mid-way."""
+    spec = tiny_spec(tmp_path / "grid.yaml", algorithms=[algo], episodes=episodes)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "morlnav.cli.main", "experiment", str(spec), "--out", str(out),
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run_dir = out / f"{algo}_empty_tuned"
+    _wait_for(lambda: _mid_cell(run_dir, episodes))
+    return proc, spec, out, run_dir
+
+
+def test_a_killed_worker_then_the_same_command_completes_the_grid(tmp_path, direct):
+    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 12, "--retries", "0")
+    os.kill(_lock_pid(run_dir), signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 2
+    assert "1 of 1 cells failed: td3_empty_tuned (the worker was killed by SIGKILL)" in stderr
+    assert "--- attempt 1" in (out / "logs" / "td3_empty_tuned.log").read_text()
+    again = cli("experiment", spec, "--out", out)
+    assert again.returncode == 0, again.stderr + again.stdout
+    rows = rows_without_wall(run_dir / "episodes.csv")
+    assert sorted((r["seed"], int(r["episode"])) for r in rows) == sorted(
+        (str(s), e) for s in (0, 1) for e in range(1, 13))  # every episode exactly once
+    straight = api.train(api.build_config("td3", "empty", episodes=12, seeds=[0, 1], settings=TINY_SETTINGS),
+                         tmp_path / "straight", progress=False)
+    assert rows == rows_without_wall(straight / "episodes.csv")  # and the very episodes of a run never killed
+
+
+def test_a_killed_worker_is_retried(tmp_path):
+    proc, _, _, run_dir = _grid_in_the_background(tmp_path, "dqn", 12, "--retries", "1")
+    os.kill(_lock_pid(run_dir), signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    assert "killed by SIGKILL; retrying (1 of 1 retries)" in stdout and "started (attempt 2)" in stdout
+    episodes = [(r["seed"], r["episode"]) for r in rows_without_wall(run_dir / "episodes.csv")]
+    assert len(episodes) == len(set(episodes)) == 24
+
+
+def test_ctrl_c_stops_at_the_segment_and_keeps_every_episode(tmp_path):
+    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 16)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode != 0 and "stopping: each running cell finishes" in stdout
+    assert "td3_empty_tuned: stopped" in stdout
+    done = read_progress(run_dir)["episodes"]
+    assert 2 <= done < 16
+    rows = rows_without_wall(run_dir / "episodes.csv")
+    assert len(rows) == 2 * done  # every completed segment is in the log, with its checkpoint
+    assert api.read_config(run_dir).episodes == 16
+    again = cli("experiment", spec, "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert len(rows_without_wall(run_dir / "episodes.csv")) == 32
+
+
+def test_ray_backend_gives_the_episodes_of_train(tmp_path, direct):
+    pytest.importorskip("ray")
+    spec = tiny_spec(tmp_path / "grid.yaml")
+    import ray
+
+    from morlnav.experiment import RayBackend, run_experiment
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    try:
+        results = run_experiment(load_spec(spec), tmp_path / "out", backend=RayBackend(), live=False)
+    finally:
+        ray.shutdown()
+    assert [(r.name, r.status) for r in results] == [("dqn_empty_tuned", "done"), ("td3_empty_tuned", "done")]
+    for name, path in direct.items():
+        assert rows_without_wall(tmp_path / "out" / name / "episodes.csv") == rows_without_wall(path)
+
+
+def test_spec_errors_name_the_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("algorithms: [dqn\n")
+    with pytest.raises(ConfigError, match="bad.yaml is not valid YAML"):
+        load_spec(bad)
+    bad.write_text("- just a list\n")
+    with pytest.raises(ConfigError, match="bad.yaml is not a grid spec"):
+        load_spec(bad)
+    bad.write_text(yaml.safe_dump({"algorithms": ["dqn"], "stages": ["empty"], "seeds": [0]}))
+    with pytest.raises(ConfigError, match=r"bad.yaml: missing field\(s\) episodes"):
+        load_spec(bad)
+
+
+# ----------------------------------------------------------------------------- the report
+
+CHROMIUM = next((c for c in ("chromium", "chromium-browser", "google-chrome") if shutil.which(c)), None)
+# Appended to a copy of the page: after load, it records JS errors, images that did not
+# decode and any resource fetched from outside the page into the document's title.
+PROBE = """<script>
+var errors = [];
+window.addEventListener("error", function (e) { errors.push("error: " + (e.message || e.target.src)); }, true);
+window.addEventListener("load", function () {
+  var imgs = Array.from(document.images);
+  imgs.forEach(function (im) { if (!im.complete || im.naturalWidth === 0) errors.push("image " + im.alt); });
+  performance.getEntriesByType("resource").forEach(function (r) { errors.push("fetched " + r.name); });
+  document.title = "PROBE images=" + imgs.length + " errors=" + JSON.stringify(errors);
+});
+</script>"""
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    spec = tiny_spec(root / "grid.yaml", algorithms=["dqn", "td3", "mo-td3"])
+    out = root / "out"
+    done = cli("experiment", spec, "--out", out, "--report")
+    assert done.returncode == 0, done.stderr + done.stdout
+    return out, done
+
+
+def test_report_has_every_figure_and_table(report):
+    out, done = report
+    folder = out / "report"
+    for name in ("index.html", "report.md", "results.tex", "results.json"):
+        assert (folder / name).is_file() and f"wrote {folder / name}" in done.stdout
+    figures = {p.name for p in (folder / "figures").glob("*.png")}
+    assert figures == {"reward_curves_empty.png", "panel_dqn_empty_tuned.png", "panel_td3_empty_tuned.png",
+                       "panel_mo-td3_empty_tuned.png", "front_mo-td3_empty_tuned.png"}
+    md = (folder / "report.md").read_text()
+    for title in ("The grid", "Reward during training (the paper's Figs. 5–6)",
+                  "Training per cell (the paper's Fig. 7)", "The four best episodes beside the paper's",
+                  "Suite results", "Training cost",
+                  "The paper's findings, checked", "Single- against multi-objective agents, stage empty"):
+        assert title in md
+    for finding in ("DDPG > TD3 > DQN in best reward on both stages", "stage B scores higher than stage A",
+                    "collisions stay frequent for all three", "TD3's curve is the most stable"):
+        assert finding in md
+    for png in figures:
+        assert f"(figures/{png})" in md
+    assert "mo-td3_empty_tuned @ safety" in md and "mo-td3_empty_tuned @ speed" in md
+    tex = (folder / "results.tex").read_text()
+    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 6
+    assert "\\toprule" in tex and "td3\\_empty\\_tuned" in tex and "$\\pm$" in tex
+    results = json.loads((folder / "results.json").read_text())
+    assert set(results["cells"]) == {"dqn_empty_tuned", "td3_empty_tuned", "mo-td3_empty_tuned"}
+    assert results["cells"]["td3_empty_tuned"]["episodes"] == 6
+    # the evaluations are cached beside the runs and reused while the checkpoint is the same
+    cache = out / "td3_empty_tuned" / "eval.json"
+    stamp = cache.stat().st_mtime_ns
+    again = cli("report", out, "--episodes", "5")  # another suite size: evaluated again
+    assert again.returncode == 0 and cache.stat().st_mtime_ns != stamp
+    stamp = cache.stat().st_mtime_ns
+    assert cli("report", out, "--episodes", "5").returncode == 0
+    assert cache.stat().st_mtime_ns == stamp
+
+
+def test_report_page_is_self_contained(report, tmp_path):
+    out, _ = report
+    page = (out / "report" / "index.html").read_text()
+    refs = re.findall(r'(?:src|href)="([^"]*)"', page)
+    assert refs and all(r.startswith(("data:image/png;base64,", "#")) for r in refs)
+    assert page.count("<img") == 5 and "<link" not in page and "url(" not in page
+    if CHROMIUM is None:
+        pytest.skip("Chromium is not installed")
+    probe = tmp_path / "probe.html"  # away from the figures folder: any file reference would fail
+    probe.write_text(page.replace("</body>", PROBE + "</body>"))
+    dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                          "--virtual-time-budget=5000", "--dump-dom", probe.as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    assert "PROBE images=5 errors=[]" in dom
+
+
+def test_findings_against_hand_made_curves():
+    from types import SimpleNamespace
+
+    from morlnav.report.experiment_report import findings, stability
+    from morlnav.report.figures import Run
+
+    def cell(algo, stage, rewards, collide=0):
+        n = len(rewards)
+        outcome = np.array(["COLLISION_OBSTACLE"] * collide + ["SUCCESS"] * (n - collide))
+        cols = {"episode": np.arange(1, n + 1), "reward": np.asarray(rewards, float), "outcome": outcome}
+        run = Run(Path(f"{algo}_{stage}"), algo, "tuned", stage, (0,), {0: cols})
+        metrics = {"success_rate": {"mean": 0.9}, "collision_rate": {"mean": 0.1}}
+        return SimpleNamespace(algo=algo, stage=stage, run=run, eval={"across_seeds": metrics},
+                               cfg=SimpleNamespace(multi_objective=False))
+
+    def curve(*window_means):  # 100 episodes per value
+        return np.repeat(window_means, 100)
+
+    cells = [cell("ddpg", "B", curve(-3000, -1000, -1200, -1100)), cell("td3", "B", curve(-3000, -1500, -1500, -1500)),
+             cell("dqn", "B", curve(-3000, -2000, -2400, -2100)), cell("ddpg", "A", curve(-3000, -2500, -2600, -2700)),
+             cell("td3", "A", curve(-3000, -2000, -2000, -2000), collide=160),
+             cell("dqn", "A", curve(-3000, -2900, -3000, -3100))]
+    order, stages, collisions, stable = findings(cells)
+    assert order["verdict"] == "partly holds"  # B: DDPG > TD3 > DQN; A: TD3 > DDPG > DQN
+    assert "stage A: TD3 > DDPG > DQN" in order["numbers"] and "stage B: DDPG > TD3 > DQN" in order["numbers"]
+    assert "DDPG −1000" in order["numbers"] and "paper: DDPG −2322" in order["numbers"]
+    assert stages["verdict"] == "holds" and "DDPG: B −1000 vs A −2500" in stages["numbers"]
+    assert collisions["verdict"] == "partly holds" and "TD3 A: 40% in training" in collisions["numbers"]
+    assert stable["verdict"] == "holds" and "TD3 0" in stable["numbers"]
+    # the second half of 400 episodes: windows 300 and 400; DDPG's -1200, -1100 -> std 70.7
+    assert stability(cells[0].run) == pytest.approx(np.std([-1200, -1100], ddof=1))
+
+
+def test_document_writers(tmp_path):
+    from morlnav.report.document import Image, Section, Table, tex_escape, to_html, to_latex, to_markdown
+
+    assert tex_escape("td3_B 50% & 1 ± 2 — **yes**") == r"td3\_B 50\% \& 1 $\pm$ 2 --- \textbf{yes}"
+    table = Table("T", ["a", "b|c"], [["x_1", "−2"]], "t", note="n")
+    (tmp_path / "f.png").write_bytes(b"\x89PNG fake")
+    sections = [Section("S").add("para **bold**", table, Image("f.png", "cap <1>"))]
+    md = to_markdown("Title", ["intro"], sections)
+    assert "| a | b\\|c |\n|:---|---:|\n| x_1 | −2 |" in md and "![cap <1>](f.png)" in md
+    page = to_html("Title", ["intro"], sections, tmp_path)
+    assert "<strong>bold</strong>" in page and "cap &lt;1&gt;" in page
+    assert 'src="data:image/png;base64,iVBORyBmYWtl"' in page
+    tex = to_latex([table], "pre")
+    assert "\\begin{tabular}{lr}\n\\toprule\na & b|c \\\\\n\\midrule\nx\\_1 & $-$2 \\\\\n\\bottomrule" in tex
+
+
+def test_workers_share_the_cpus_without_overlap(monkeypatch):
+    from morlnav.experiment import backends
+
+    monkeypatch.setattr(backends, "available_cpus", lambda: [0, 1, 2, 3, 4])
+    slots, threads = backends.LocalBackend(2)._cpus(2)
+    assert threads == 2 and slots == [[0, 1], [2, 3]]
+    slots, threads = backends.LocalBackend(5)._cpus(5)
+    assert threads == 1 and slots == [[0], [1], [2], [3], [4]]
+    assert backends.LocalBackend(8)._cpus(8) == ([None] * 8, 1)  # more workers than CPUs: not pinned
+    env = backends.thread_env(1)
+    assert env["OMP_NUM_THREADS"] == "1" and "--xla_cpu_multi_thread_eigen=false" in env["XLA_FLAGS"]
+    assert "eigen" not in backends.thread_env(2)["XLA_FLAGS"]
+    assert backends.default_workers(1) == 1 and backends.default_workers(99) == 5
