@@ -217,9 +217,10 @@ def _mid_cell(run_dir: Path, total: int):
     return info is not None and 2 <= info["episodes"] < total and _lock_pid(run_dir) is not None
 
 
-def _grid_in_the_background(tmp_path, algo: str, episodes: int, *args):
-    """A one-cell grid started by the command line; returns once its cell is mid-way."""
-    spec = tiny_spec(tmp_path / "grid.yaml", algorithms=[algo], episodes=episodes)
+def _grid_in_the_background(tmp_path, algo: str, episodes: int, *args, others=()):
+    """A grid (the cell of ``algo``, and of ``others``) started by the command line; returns
+    once the cell of ``algo`` is mid-way."""
+    spec = tiny_spec(tmp_path / "grid.yaml", algorithms=[algo, *others], episodes=episodes)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "morlnav.cli.main", "experiment", str(spec), "--out", str(out),
                              *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -229,14 +230,17 @@ def _grid_in_the_background(tmp_path, algo: str, episodes: int, *args):
 
 
 def test_a_killed_worker_then_the_same_command_completes_the_grid(tmp_path, direct):
-    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 12, "--retries", "0")
+    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 12, "--retries", "0", others=["dqn"])
     os.kill(_lock_pid(run_dir), signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 2
-    assert "1 of 1 cells failed: td3_empty_tuned (the worker was killed by SIGKILL)" in stderr
+    assert "1 of 2 cells failed: td3_empty_tuned (the worker was killed by SIGKILL)" in stderr
+    assert "dqn_empty_tuned: done" in stdout  # the other cell finished
+    assert len(rows_without_wall(out / "dqn_empty_tuned" / "episodes.csv")) == 24
     assert "--- attempt 1" in (out / "logs" / "td3_empty_tuned.log").read_text()
     again = cli("experiment", spec, "--out", out)
     assert again.returncode == 0, again.stderr + again.stdout
+    assert "dqn_empty_tuned: finished earlier" in again.stdout and "td3_empty_tuned: started" in again.stdout
     rows = rows_without_wall(run_dir / "episodes.csv")
     assert sorted((r["seed"], int(r["episode"])) for r in rows) == sorted(
         (str(s), e) for s in (0, 1) for e in range(1, 13))  # every episode exactly once

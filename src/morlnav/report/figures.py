@@ -221,11 +221,11 @@ def reward_curves(runs: Sequence[Run], out_dir: str | os.PathLike, window: int =
     directory).  Returns the written paths.
     """
     out_dir = Path(out_dir)
-    labels = dict(zip(map(id, runs), _labels(runs), strict=True))
     names = run_names([r.path for r in runs])
     written = []
     for stage in sorted({r.stage for r in runs}):
         stage_runs = [r for r in runs if r.stage == stage]
+        labels = dict(zip(map(id, stage_runs), _labels(stage_runs), strict=True))  # told apart within the figure
         fig = Figure(figsize=(8, 4.8), dpi=110)
         ax = fig.add_subplot()
         rows = []
