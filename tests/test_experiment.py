@@ -120,6 +120,8 @@ def test_bad_requests(tmp_path, monkeypatch):
     out = tmp_path / "out"
     result = runner.invoke(app, ["experiment", str(spec), "--out", str(out), "--workers", "0"])
     assert result.exit_code == 2 and "--workers must be >= 1" in result.output
+    result = runner.invoke(app, ["experiment", str(spec), "--out", str(out), "--gpus-per-cell", "1"])
+    assert result.exit_code == 2 and "are for --backend ray" in result.output
     result = runner.invoke(app, ["experiment", "nosuchgrid", "--out", str(out)])
     assert result.exit_code == 2 and "paper" in result.output and "nosuchgrid" in result.output
     t0 = time.perf_counter()
@@ -323,12 +325,16 @@ window.addEventListener("load", function () {
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def report(tmp_path_factory, local_grid):
+    """The local grid with a multi-objective cell added (--force: the two trained cells are
+    kept), then its report."""
     root = tmp_path_factory.mktemp("report")
-    spec = tiny_spec(root / "grid.yaml", algorithms=["dqn", "td3", "mo-td3"])
     out = root / "out"
-    done = cli("experiment", spec, "--out", out, "--report")
+    subprocess.run(["cp", "-r", str(local_grid[0] / "out"), str(out)], check=True)
+    spec = tiny_spec(root / "grid.yaml", algorithms=["dqn", "td3", "mo-td3"])
+    done = cli("experiment", spec, "--out", out, "--force", "--report")
     assert done.returncode == 0, done.stderr + done.stdout
+    assert "1 trained now, 2 finished earlier" in done.stdout
     return out, done
 
 

@@ -412,8 +412,8 @@ def experiment(
         _fail(f"--backend must be local or ray, got {backend!r}")
     if workers is not None and backend == "ray":
         _fail("--workers is for --backend local; with ray, give --cpus-per-cell")
-    if address is not None and backend != "ray":
-        _fail("--address is for --backend ray")
+    if backend != "ray" and (address is not None or cpus_per_cell != 1.0 or gpus_per_cell != 0.0):
+        _fail("--address, --cpus-per-cell and --gpus-per-cell are for --backend ray")
     grid = load_spec(spec)
     runner = LocalBackend(workers) if backend == "local" else RayBackend(address, cpus_per_cell, gpus_per_cell)
     _check_folder(out, "--out")
