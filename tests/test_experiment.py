@@ -262,11 +262,12 @@ def test_a_killed_worker_is_retried(tmp_path):
 
 
 def test_ctrl_c_stops_at_the_segment_and_keeps_every_episode(tmp_path):
-    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 16)
+    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 16, "--workers", "1", others=["dqn"])
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=300)
-    assert proc.returncode != 0 and "stopping: each running cell finishes" in stdout
-    assert "td3_empty_tuned: stopped" in stdout
+    assert proc.returncode == 130 and "stopping: each running cell finishes" in stdout
+    assert "td3_empty_tuned: stopped" in stdout and "run the same command again" in stderr
+    assert not (out / "dqn_empty_tuned").exists()  # queued: not started
     done = read_progress(run_dir)["episodes"]
     assert 2 <= done < 16
     rows = rows_without_wall(run_dir / "episodes.csv")
@@ -275,6 +276,7 @@ def test_ctrl_c_stops_at_the_segment_and_keeps_every_episode(tmp_path):
     again = cli("experiment", spec, "--out", out)
     assert again.returncode == 0, again.stderr
     assert len(rows_without_wall(run_dir / "episodes.csv")) == 32
+    assert len(rows_without_wall(out / "dqn_empty_tuned" / "episodes.csv")) == 32
 
 
 def test_ray_backend_gives_the_episodes_of_train(tmp_path, direct):

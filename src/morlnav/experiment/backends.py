@@ -137,7 +137,7 @@ class LocalBackend:
         running: dict[int, _Job] = {}
         results: list[CellResult] = []
         signalled = 0
-        while queue or running:
+        while running or (queue and not interrupted()):
             stopping = interrupted()
             if stopping > 1 and signalled < stopping:  # Ctrl-C again: every worker stops at once
                 for job in running.values():
@@ -182,6 +182,8 @@ class LocalBackend:
             monitor.tick()
             if running or queue:
                 time.sleep(POLL_SECONDS)
+        for cell, attempt in queue:  # stopped before they started
+            results.append(CellResult(cell.name, "stopped", attempt - 1, "not started"))
         return results
 
 

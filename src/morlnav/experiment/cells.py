@@ -128,6 +128,8 @@ def train_cell(run_dir: str | Path, cfg: RunConfig, *, replace: bool = False, st
     """Train the cell ``cfg`` into ``run_dir`` (new, resumed or, with ``replace``, replaced when
     its config differs). Raises :class:`Stopped` if ``stop`` was set before the end."""
     run_dir = Path(run_dir)
+    if stop:  # asked to stop before this cell began (a queued Ray task, say)
+        raise Stopped("stopped before it started")
     front_fn = training_front if cfg.train.pareto_every else None
     mode = _mode(run_dir, cfg, replace)
     progress = _Progress(run_dir, cfg, stop, steps_at_start=_steps_done(run_dir) if mode["resume"] else 0)
