@@ -106,7 +106,6 @@ def _death(rc: int) -> str:
 class _Job:
     cell: Cell
     attempt: int
-    slot: int
     proc: subprocess.Popen
     log: Path
 
@@ -146,45 +145,57 @@ class LocalBackend:
             while queue and len(running) < workers and not stopping:
                 cell, attempt = queue.popleft()
                 slot = min(set(range(workers)) - running.keys())
-                log = out / LOGS / f"{cell.name}.log"
-                log.parent.mkdir(parents=True, exist_ok=True)
-                with log.open("a") as fh:
-                    fh.write(f"--- attempt {attempt} at {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
-                    fh.flush()
-                    cmd = [sys.executable, "-m", "morlnav.experiment.worker", str(out), cell.name]
-                    pinned = {CPUS_VARIABLE: ",".join(map(str, slots[slot]))} if slots[slot] else {}
-                    proc = subprocess.Popen(cmd + (["--replace"] if replace else []), stdout=fh,
-                                            stderr=subprocess.STDOUT, env={**env, **pinned}, start_new_session=True)
-                running[slot] = _Job(cell, attempt, slot, proc, log)
+                running[slot] = _launch(out, cell, attempt, {**env, **_pinned(slots[slot])}, replace)
                 monitor.event(cell.name, f"started (attempt {attempt})" if attempt > 1 else "started")
             for slot, job in list(running.items()):
                 rc = job.proc.poll()
-                if rc is None:
-                    continue
-                del running[slot]
-                name = job.cell.name
-                if rc == 0:
-                    results.append(CellResult(name, "done", job.attempt))
-                    monitor.event(name, "done")
-                elif rc == EXIT_STOPPED:
-                    results.append(CellResult(name, "stopped", job.attempt, _last_error(job.log)))
-                    monitor.event(name, "stopped")
-                elif rc == EXIT_ERROR:
-                    results.append(CellResult(name, "failed", job.attempt, _last_error(job.log)))
-                    monitor.event(name, f"failed: {_last_error(job.log)}")
-                elif job.attempt <= retries and not stopping:
-                    queue.appendleft((job.cell, job.attempt + 1))
-                    monitor.event(name, f"{_death(rc)}; retrying ({job.attempt} of {retries} retries)")
-                else:
-                    why = _death(rc) + (f" ({job.attempt} attempts)" if job.attempt > 1 else "")
-                    results.append(CellResult(name, "stopped" if stopping else "failed", job.attempt, why))
-                    monitor.event(name, f"failed: {why}")
+                if rc is not None:
+                    del running[slot]
+                    retry = rc not in (0, EXIT_STOPPED, EXIT_ERROR) and job.attempt <= retries and not stopping
+                    if retry:
+                        queue.appendleft((job.cell, job.attempt + 1))
+                        monitor.event(job.cell.name, f"{_death(rc)}; retrying ({job.attempt} of {retries} retries)")
+                    else:
+                        results.append(_ended(job, rc, stopping, monitor))
             monitor.tick()
             if running or queue:
                 time.sleep(POLL_SECONDS)
         for cell, attempt in queue:  # stopped before they started
             results.append(CellResult(cell.name, "stopped", attempt - 1, "not started"))
         return results
+
+
+def _pinned(cpus: list[int] | None) -> dict[str, str]:
+    return {CPUS_VARIABLE: ",".join(map(str, cpus))} if cpus else {}
+
+
+def _launch(out: Path, cell: Cell, attempt: int, env: dict[str, str], replace: bool) -> _Job:
+    """Start a worker process for ``cell``, its output appended to ``DIR/logs/CELL.log``."""
+    log = out / LOGS / f"{cell.name}.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with log.open("a") as fh:
+        fh.write(f"--- attempt {attempt} at {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+        fh.flush()
+        cmd = [sys.executable, "-m", "morlnav.experiment.worker", str(out), cell.name, *(["--replace"] * replace)]
+        # A session of its own: Ctrl-C on the terminal reaches the runner only, which asks the workers to stop.
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    return _Job(cell, attempt, proc, log)
+
+
+def _ended(job: _Job, rc: int, stopping: int, monitor: Monitor) -> CellResult:
+    """How a worker that will not be retried ended."""
+    name = job.cell.name
+    if rc == 0:
+        status, why = "done", ""
+    elif rc == EXIT_STOPPED:
+        status, why = "stopped", _last_error(job.log)
+    elif rc == EXIT_ERROR:
+        status, why = "failed", _last_error(job.log)
+    else:
+        status = "stopped" if stopping else "failed"
+        why = _death(rc) + (f" ({job.attempt} attempts)" if job.attempt > 1 else "")
+    monitor.event(name, status if status != "failed" else f"failed: {why}")
+    return CellResult(name, status, job.attempt, why)
 
 
 def check_ray(address: str | None) -> None:
