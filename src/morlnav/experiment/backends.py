@@ -18,6 +18,7 @@ file ``DIR/.stop``, made on Ctrl-C) lets every running cell finish and save its 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -119,6 +120,9 @@ class LocalBackend:
         check_workers(workers)
         self.workers = workers
         self.pin = pin
+
+    def session(self):
+        return contextlib.nullcontext(self)
 
     def _cpus(self, workers: int) -> tuple[list[list[int] | None], int]:
         cpus = available_cpus()
@@ -244,21 +248,31 @@ class RayBackend:
             raise ConfigError(f"--gpus-per-cell must be >= 0, got {gpus_per_cell}")
         self.address, self.cpus, self.gpus, self.num_cpus = address, cpus_per_cell, gpus_per_cell, num_cpus
 
-    def run(self, out: Path, cells: list[Cell], *, retries: int, replace: bool, monitor: Monitor,
-            interrupted: Callable[[], int]) -> list[CellResult]:
+    @contextlib.contextmanager
+    def session(self):
+        """Connected to the cluster (or a Ray started here) while the grid runs; a one-line
+        error if Ray cannot connect, before anything is written."""
         import ray
 
         started_here = not ray.is_initialized()
         if started_here:
             kwargs = {"address": self.address} if self.address else {"num_cpus": self.num_cpus}
-            ray.init(**kwargs, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+            try:
+                ray.init(**kwargs, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+            except ConnectionError as exc:
+                raise ConfigError(f"cannot connect to the Ray cluster at {self.address} ({' '.join(str(exc).split())})"
+                                  "; a cluster started by 'ray start' uses token authentication: run with "
+                                  "RAY_AUTH_MODE=token (the token in ~/.ray/auth_token or RAY_AUTH_TOKEN)") from None
         try:
-            return self._run(ray, out, cells, retries, replace, monitor, interrupted)
+            yield self
         finally:
             if started_here:
                 ray.shutdown()
 
-    def _run(self, ray, out, cells, retries, replace, monitor, interrupted) -> list[CellResult]:
+    def run(self, out: Path, cells: list[Cell], *, retries: int, replace: bool, monitor: Monitor,
+            interrupted: Callable[[], int]) -> list[CellResult]:
+        import ray
+
         threads = max(1, int(self.cpus))
         task = ray.remote(_ray_train).options(
             num_cpus=self.cpus, num_gpus=self.gpus, max_retries=retries, retry_exceptions=False,

@@ -71,19 +71,20 @@ def run_experiment(experiment: Experiment, out: str | Path, *, backend: LocalBac
         raise ConfigError(f"--retries must be >= 0, got {retries}")
     backend = backend or LocalBackend()
     replace = check_directory(out, experiment, force) or force
-    write_experiment(out, experiment)
-    (out / STOP).unlink(missing_ok=True)
     console = console or Console()
-    todo = [c for c in experiment.cells if not is_finished(out / c.name, c.config)]
-    finished = [CellResult(c.name, "done", 0, "finished earlier") for c in experiment.cells if c not in todo]
-    with GridProgress(out, list(experiment.cells), console, live) as monitor:
-        for r in finished:
-            monitor.skipped(r.name)
-        interrupts = _Interrupts(out, monitor)
-        with interrupts.installed():
-            results = backend.run(out, todo, retries=retries, replace=replace, monitor=monitor,
-                                  interrupted=interrupts) if todo else []
-    (out / STOP).unlink(missing_ok=True)
+    with backend.session():  # Ray connects here: a cluster that refuses leaves nothing written
+        write_experiment(out, experiment)
+        (out / STOP).unlink(missing_ok=True)
+        todo = [c for c in experiment.cells if not is_finished(out / c.name, c.config)]
+        finished = [CellResult(c.name, "done", 0, "finished earlier") for c in experiment.cells if c not in todo]
+        with GridProgress(out, list(experiment.cells), console, live) as monitor:
+            for r in finished:
+                monitor.skipped(r.name)
+            interrupts = _Interrupts(out, monitor)
+            with interrupts.installed():
+                results = backend.run(out, todo, retries=retries, replace=replace, monitor=monitor,
+                                      interrupted=interrupts) if todo else []
+        (out / STOP).unlink(missing_ok=True)
     order = {c.name: i for i, c in enumerate(experiment.cells)}
     results = sorted(finished + results, key=lambda r: order[r.name])
     failed = [r for r in results if r.status == "failed"]
