@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -39,17 +38,18 @@ class Stopped(Exception):
 
 class StopRequest:
     """Stop at the next segment's end once ``path`` exists (a file, so that it reaches workers
-    in other processes and, on a shared filesystem, on other machines) or :meth:`set` is called."""
+    in other processes and, on a shared filesystem, on other machines)."""
 
-    def __init__(self, path: str | Path | None = None):
-        self.path = Path(path) if path is not None else None
-        self._event = threading.Event()
-
-    def set(self) -> None:
-        self._event.set()
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
 
     def __bool__(self) -> bool:
-        return self._event.is_set() or (self.path is not None and self.path.exists())
+        return self.path.exists()
+
+
+def _same_config(stored: RunConfig, cfg: RunConfig) -> bool:
+    """Two configs of one run (the episode count may differ)."""
+    return not config_diff(stored.comparable(), cfg.comparable())
 
 
 def _mode(run_dir: Path, cfg: RunConfig, replace: bool) -> dict[str, bool]:
@@ -58,13 +58,12 @@ def _mode(run_dir: Path, cfg: RunConfig, replace: bool) -> dict[str, bool]:
         # No config.yaml: nothing trained there yet (the config is written before any episode),
         # at most the empty files of a start that was killed; starting over loses nothing.
         return {"resume": False, "force": any((run_dir / n).exists() for n in rundir.RUN_FILES)}
-    stored = rundir.read_config(run_dir)
-    if config_diff(stored.comparable(), cfg.comparable()) and replace:
+    if replace and not _same_config(rundir.read_config(run_dir), cfg):
         return {"resume": False, "force": True}
     return {"resume": True, "force": False}  # train refuses a run whose config differs, naming the difference
 
 
-def _latest(run_dir: Path) -> dict:
+def latest_record(run_dir: Path) -> dict:
     """The record of the cell's newest checkpoint (empty if none, or unreadable)."""
     try:
         return ckpt.latest(run_dir / rundir.CHECKPOINTS) or {}
@@ -74,11 +73,12 @@ def _latest(run_dir: Path) -> dict:
 
 def episodes_done(run_dir: Path) -> int:
     """Episodes every seed of the cell has completed, by its newest checkpoint (0 if none)."""
-    return int(_latest(run_dir).get("episodes", 0))
+    return int(latest_record(run_dir).get("episodes", 0))
 
 
-def _steps_done(run_dir: Path) -> int:
-    return int(sum(_latest(run_dir).get("total_steps", [])))
+def steps_done(run_dir: Path) -> int:
+    """Environment steps of all the cell's seeds, by its newest checkpoint (0 if none)."""
+    return int(sum(latest_record(run_dir).get("total_steps", [])))
 
 
 def is_finished(run_dir: Path, cfg: RunConfig) -> bool:
@@ -86,10 +86,9 @@ def is_finished(run_dir: Path, cfg: RunConfig) -> bool:
     if not (run_dir / rundir.CONFIG).is_file() or episodes_done(run_dir) < cfg.episodes:
         return False
     try:
-        stored = rundir.read_config(run_dir)
+        return _same_config(rundir.read_config(run_dir), cfg)
     except ConfigError:
         return False
-    return not config_diff(stored.comparable(), cfg.comparable())
 
 
 def read_progress(run_dir: Path) -> dict | None:
@@ -132,7 +131,7 @@ def train_cell(run_dir: str | Path, cfg: RunConfig, *, replace: bool = False, st
         raise Stopped("stopped before it started")
     front_fn = training_front if cfg.train.pareto_every else None
     mode = _mode(run_dir, cfg, replace)
-    progress = _Progress(run_dir, cfg, stop, steps_at_start=_steps_done(run_dir) if mode["resume"] else 0)
+    progress = _Progress(run_dir, cfg, stop, steps_at_start=steps_done(run_dir) if mode["resume"] else 0)
     return runner.train(cfg, run_dir, progress=False, front_fn=front_fn, progress_fn=progress, **mode)
 
 

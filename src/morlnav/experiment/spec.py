@@ -36,7 +36,7 @@ import yaml
 
 from morlnav.runs.config import ConfigError, RunConfig, build_config, config_from_dict
 from morlnav.settings import read_yaml_mapping
-from morlnav.sim.stage import available_stages
+from morlnav.sim.stage import available_stages, stage_label
 
 SPEC_KEYS = ("name", "description", "algorithms", "stages", "presets", "seeds", "episodes", "settings", "overrides")
 REQUIRED_KEYS = ("algorithms", "stages", "seeds", "episodes")
@@ -125,12 +125,8 @@ def _stage(stage: str, folder: Path | None) -> str:
     return str(folder / stage)
 
 
-def _stage_label(stage: str) -> str:
-    return Path(stage).stem if stage.endswith((".yaml", ".yml", ".json")) else stage
-
-
 def _cell_name(algo: str, stage: str, preset: str) -> str:
-    return f"{algo}_{_stage_label(stage)}_{preset}"
+    return f"{algo}_{stage_label(stage)}_{preset}"
 
 
 def _overrides(value, label: str, grid: dict[str, list[str]]) -> list[dict[str, Any]]:

@@ -29,6 +29,7 @@ from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES
 from morlnav.evaluate.compare import COLUMNS as COMPARE_COLUMNS
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import check_episodes, format_mean_ci
+from morlnav.experiment.cells import latest_record
 from morlnav.experiment.directory import read_experiment
 from morlnav.experiment.spec import Cell
 from morlnav.files import format_number, write_json
@@ -45,9 +46,7 @@ from morlnav.report.figures import (
     training_panel,
 )
 from morlnav.report.pareto_figures import front_figure
-from morlnav.runs import checkpoint as ckpt
 from morlnav.runs.config import ConfigError
-from morlnav.runs.rundir import CHECKPOINTS
 from morlnav.sim.rewards import OBJECTIVES
 
 WINDOW = 100  # episodes per point, as the paper's curves
@@ -62,14 +61,9 @@ SUITE_COLUMNS = COMPARE_COLUMNS[:8]  # success .. smoothness
 # ----------------------------------------------------------------------------- evaluations, cached
 
 
-def _checkpoint_id(run_dir: Path) -> str | None:
-    record = ckpt.latest(run_dir / CHECKPOINTS)
-    return None if record is None else f"{record['file']} {record.get('policy_sha256') or record['sha256']}"
-
-
-def cached(run_dir: Path, name: str, key: dict, compute: Callable[[], dict]) -> dict:
-    """``run_dir/name``, computed again when the run's newest checkpoint or ``key`` changed."""
-    ident = {"checkpoint": _checkpoint_id(run_dir), **key}
+def cached(run_dir: Path, record: dict, name: str, key: dict, compute: Callable[[], dict]) -> dict:
+    """``run_dir/name``, computed again when the run's newest checkpoint (``record``) or ``key`` changed."""
+    ident = {"checkpoint": f"{record['file']} {record.get('policy_sha256') or record['sha256']}", **key}
     path = run_dir / name
     try:
         data = json.loads(path.read_text())
@@ -89,16 +83,16 @@ class _CellResults:
     def __init__(self, cell: Cell, run_dir: Path, episodes: int):
         self.cell, self.dir, self.cfg = cell, run_dir, cell.config
         self.run: Run = load_run(run_dir)
-        self.record = ckpt.latest(run_dir / CHECKPOINTS)
+        self.record = record = latest_record(run_dir)
         key = {"episodes": episodes}
-        self.eval = cached(run_dir, "eval.json", key, lambda: evaluate_run(run_dir, episodes))
+        self.eval = cached(run_dir, record, "eval.json", key, lambda: evaluate_run(run_dir, episodes))
         self.preferences, self.front = {}, None
         if self.cfg.multi_objective:
             others = [p for p in COMPARE_PREFERENCES if p != "balanced"]
-            prefs = cached(run_dir, "eval_preferences.json", key, lambda: {
+            prefs = cached(run_dir, record, "eval_preferences.json", key, lambda: {
                 p: evaluate_run(run_dir, episodes, weights=NAMED_PREFERENCES[p]) for p in others})
             self.preferences = {"balanced": self.eval, **{p: prefs[p] for p in others}}
-            self.front = cached(run_dir, "front.json", {**key, "grid": FRONT_GRID},
+            self.front = cached(run_dir, record, "front.json", {**key, "grid": FRONT_GRID},
                                 lambda: evaluate_front_run(run_dir, grid=FRONT_GRID, episodes=episodes))
 
     @property
@@ -125,9 +119,8 @@ class _CellResults:
     def env_steps(self) -> int:
         return int(sum(self.record.get("total_steps", [])))
 
-    def vector_return(self, summary: dict | None = None) -> list[float]:
-        s = summary or self.eval
-        return [s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
+    def vector_return(self) -> list[float]:
+        return [self.eval["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
 
 
 # ----------------------------------------------------------------------------- the paper's findings
@@ -315,13 +308,6 @@ def _compare_table(stage: str, cells: list[_CellResults]) -> Table:
 # ----------------------------------------------------------------------------- the report
 
 
-def _trained(exp_dir: Path, cell: Cell) -> bool:
-    try:
-        return ckpt.latest(exp_dir / cell.name / CHECKPOINTS) is not None
-    except ckpt.CheckpointError:
-        return False
-
-
 def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes: int = 100,
                  console=None) -> list[Path]:
     """Evaluate (or read the cached evaluations of) every trained cell of the experiment in
@@ -333,7 +319,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     out = Path(out) if out is not None else exp_dir / "report"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
-    trained = [c for c in exp.cells if _trained(exp_dir, c)]
+    trained = [c for c in exp.cells if latest_record(exp_dir / c.name)]
     if not trained:
         raise ConfigError(f"no cell of the experiment in {exp_dir} has a checkpoint yet; run 'morlnav experiment "
                           f"{exp.source} --out {exp_dir}' first")

@@ -34,6 +34,7 @@ from matplotlib.figure import Figure
 
 from morlnav.files import atomic_write, format_number, write_csv, write_text
 from morlnav.runs.rundir import run_names
+from morlnav.sim.stage import stage_label
 
 OUTCOMES = ("SUCCESS", "COLLISION_WALL", "COLLISION_OBSTACLE", "TIMEOUT")
 OUTCOME_COLORS = {"SUCCESS": "tab:green", "COLLISION_WALL": "tab:red", "COLLISION_OBSTACLE": "tab:orange",
@@ -202,11 +203,6 @@ def _labels(runs: Sequence[Run]) -> list[str]:
     base = [r.label for r in runs]
     names = run_names([r.path for r in runs])
     return [f"{b} [{names[str(r.path)]}]" if base.count(b) > 1 else b for b, r in zip(base, runs, strict=True)]
-
-
-def stage_label(stage: str) -> str:
-    """A stage as figures name it: a shipped name, or a stage file's name without its folder."""
-    return Path(stage).stem if stage.endswith((".yaml", ".yml", ".json")) else stage
 
 
 def _slug(text: str) -> str:

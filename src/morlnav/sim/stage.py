@@ -84,6 +84,12 @@ def _stages_dir():
     return resources.files("morlnav") / "stages"
 
 
+def stage_label(stage: str) -> str:
+    """A stage as tables and figures name it: a shipped name, or a stage file's name without
+    its folder and suffix."""
+    return Path(stage).stem if str(stage).endswith((".yaml", ".yml", ".json")) else str(stage)
+
+
 def available_stages() -> list[str]:
     """Names of the stages shipped with the package, sorted."""
     return sorted(p.name[: -len(".yaml")] for p in _stages_dir().iterdir() if p.name.endswith(".yaml"))

@@ -11,6 +11,7 @@ from morlnav.runs.config import RunConfig
 from morlnav.runs.logs import PARETO_COLUMNS, REWARD_COLUMNS, WEIGHT_COLUMNS
 from morlnav.runs.rundir import TENSORBOARD
 from morlnav.sim.outcomes import SUCCESS
+from morlnav.sim.stage import stage_label
 
 EPISODE_SCALARS = ("reward", "steps", "critic_loss", "actor_loss", *REWARD_COLUMNS, "path_length", "min_clearance")
 
@@ -25,7 +26,7 @@ class ProgressBar:
             return
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        stage = Path(cfg.env.stage).stem if cfg.env.stage.endswith((".yaml", ".yml", ".json")) else cfg.env.stage
+        stage = stage_label(cfg.env.stage)
         self.bar = Progress(TextColumn(f"{cfg.algo} {stage} seeds {','.join(map(str, cfg.seeds))}"),
                             BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[stats]}"),
                             TimeElapsedColumn(), transient=False)
