@@ -1,6 +1,8 @@
 """The ``morlnav`` command line.
 
-Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eval``,
+Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eval``
+(``--perturb``: under the sim-to-real options), ``export`` (a policy for the robot),
+``ros2 episode`` / ``ros1 episode`` (an exported policy on a ROS graph),
 ``compare`` and ``pareto`` (multi-objective against single-objective agents), ``plot``,
 ``experiment`` (a grid of runs, e.g. the paper's comparison, on a process pool or Ray) and
 ``report`` (its report), ``render`` (record episodes of a scripted policy to a GIF or MP4)
@@ -46,9 +48,10 @@ def _message(exc: BaseException) -> str:
 
 def _expected(exc: BaseException) -> bool:
     """The failures a user can meet and fix: answered with one line, not a traceback."""
+    from morlnav.deploy.graph import GraphError
     from morlnav.runs import CheckpointError
 
-    if isinstance(exc, (ValueError, OSError, MemoryError, CheckpointError)):
+    if isinstance(exc, (ValueError, OSError, MemoryError, CheckpointError, GraphError)):
         return True
     return "RESOURCE_EXHAUSTED" in str(exc)  # XLA out of memory
 
@@ -270,6 +273,9 @@ def eval_(
     weights_grid: Annotated[int | None, typer.Option(
         help="Multi-objective runs: evaluate the front over the simplex grid with N partitions "
              "(2: 10 preferences, 3: 20, 4: 35); hypervolume, expected utility, cardinality.")] = None,
+    perturb: Annotated[bool, typer.Option(
+        help="Also under the sim-to-real options, each alone and all together: lidar_dropout=0.1, "
+             "scan_period=2 (a 5 Hz scan), action_delay=1 (a command one step late).")] = False,
 ) -> None:
     """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise)."""
     from morlnav import api
@@ -282,6 +288,8 @@ def eval_(
     # The whole request first: nothing is evaluated or written before it is all valid.
     if weights is not None and weights_grid is not None:
         _fail("--weights and --weights-grid exclude each other: one preference, or a grid of them")
+    if perturb and weights_grid is not None:
+        _fail("--perturb evaluates one policy (one preference), not a front: drop --weights-grid")
     w = parse_weights(weights) if weights is not None else None
     check_episodes(episodes)
     cfg = api.read_config(run_dir)
@@ -295,7 +303,12 @@ def eval_(
             _fail(f"--render-episodes must be in [1, 1000], got {render_episodes}")
 
     console = _console()
-    if weights_grid is not None:
+    if perturb:
+        from morlnav.evaluate.run import evaluate_perturbed_run, format_perturbed_table
+
+        result = evaluate_perturbed_run(run_dir, episodes, stage=stage, json_out=json_out, weights=w)
+        console.print(format_perturbed_table(result))
+    elif weights_grid is not None:
         summary = api.evaluate_front_run(run_dir, grid=weights_grid, episodes=episodes, stage=stage, json_out=json_out)
         console.print(format_front_table(summary))
     else:
@@ -429,6 +442,102 @@ def experiment(
                   f"{len(results) - trained} finished earlier) in {escape(str(out))}")
     if report:
         _write_report(out, out / "report", console)
+
+
+@app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="A training run directory.")],
+    out: Annotated[Path, typer.Option(help="The folder to write: policy.npz, policy.json, morlnav_runtime.py, "
+                                           "ros2_node.py, ros1_node.py (and policy.onnx).")],
+    seed_index: Annotated[int, typer.Option(help="Which of the run's seeds (0: its first).")] = 0,
+    weights: Annotated[str | None, typer.Option(
+        help="Multi-objective runs: the default preference (goal, safety, speed, smoothness), e.g. 0.1,0.7,0.1,0.1, "
+             "or a name: balanced, safety, speed, goal, smooth. Default balanced.")] = None,
+    onnx: Annotated[bool, typer.Option(help="Also write policy.onnx (needs the onnx package).")] = False,
+) -> None:
+    """Export a trained policy for the robot: NumPy-only runtime and ROS 2 / ROS 1 nodes (docs/DEPLOY.md)."""
+    from morlnav.agents.preferences import parse_weights
+    from morlnav.deploy.export import export_policy
+
+    w = parse_weights(weights) if weights is not None else None
+    if onnx:
+        import importlib.util
+
+        if importlib.util.find_spec("onnx") is None:
+            _fail("--onnx needs the onnx package: pip install -e '.[deploy]'")
+    folder = export_policy(run_dir, out, seed_index=seed_index, weights=w, onnx=onnx)
+    console = _console()
+    for name in sorted(p.name for p in folder.iterdir() if p.is_file()):
+        console.print(f"wrote {escape(str(folder / name))}")
+
+
+def _ros_episode(ros: int, policy: Path, stage: str | None, episodes: int, lockstep: bool, quirks: str | None,
+                 weights: str | None, json_out: Path | None) -> None:
+    import json
+
+    from morlnav.agents.preferences import parse_weights
+    from morlnav.deploy.graph import run_episodes
+    from morlnav.evaluate.run import check_stage
+    from morlnav.files import write_text
+
+    check_stage(stage)
+    _check_output(json_out, "--json", (".json",))
+    w = parse_weights(weights) if weights is not None else None
+    names = [q.strip() for q in (quirks or "").split(",") if q.strip()]
+    if names and lockstep:
+        _fail("--quirks needs --free-running: lockstep reproduces the in-process evaluation, quirks change the scan")
+    result = run_episodes(ros, policy, stage, episodes, lockstep=lockstep, quirks=names, preference=w)
+    console = _console()
+    mode = ("lockstep" if lockstep else "free-running") + (f", quirks {', '.join(names)}" if names else "")
+    table = Table(title=f"ROS {ros}: {policy} on stage {result['stage']}, {mode}")
+    for col in ("episode", "outcome", "steps", *(["in-process", "max deviation (m)"] if lockstep else [])):
+        table.add_column(col)
+    comparison = result.get("comparison")
+    for i, e in enumerate(result["episodes"]):
+        extra = [comparison["reference_outcomes"][i], f"{comparison['deviations_m'][i]:.2e}"] if comparison else []
+        table.add_row(str(e["episode"]), e["outcome"], str(e["steps"]), *extra)
+    console.print(table)
+    c = result["commands"]
+    if c["count"]:
+        console.print(f"commands: {c['count']}, v in [{c['v_min']:.3f}, {c['v_max']:.3f}] m/s, "
+                      f"|omega| <= {c['omega_abs_max']:.3f} rad/s")
+    if comparison:
+        verdict = "reproduced" if comparison["reproduced"] else "NOT reproduced"
+        console.print(f"lockstep: the in-process evaluation is {verdict} (max deviation "
+                      f"{comparison['max_deviation_m']:.2e} m)")
+    if json_out is not None:
+        write_text(json_out, json.dumps(result, indent=1))
+        console.print(f"wrote {escape(str(json_out))}")
+    if comparison and not comparison["reproduced"]:
+        raise typer.Exit(1)
+
+
+def _ros_app(ros: int) -> typer.Typer:
+    sub = typer.Typer(no_args_is_help=True,
+                      help=f"An exported policy on a ROS {ros} graph with a simulated robot.")
+
+    @sub.command()
+    def episode(
+        policy: Annotated[Path, typer.Option(help="An exported policy folder (morlnav export).")],
+        stage: Annotated[str | None, typer.Option(help="The stage (default: the policy's own).")] = None,
+        episodes: Annotated[int, typer.Option(help="Suite episodes to play.")] = 5,
+        free_running: Annotated[bool, typer.Option(
+            help="Step the robot in real time on the newest command (as a robot), instead of lockstep "
+                 "(one step per command, reproducing the in-process evaluation).")] = False,
+        quirks: Annotated[str | None, typer.Option(
+            help="With --free-running, LDS quirks: zeros (invalid beams as 0.0), varying (246-248 beams), "
+                 "5hz (a scan every other step), comma-separated.")] = None,
+        weights: Annotated[str | None, typer.Option(help="Multi-objective policies: the preference.")] = None,
+        json_out: Annotated[Path | None, typer.Option("--json", help="Write every episode (trajectories too).")] = None,
+    ) -> None:
+        """Run the policy node and the simulated robot on a real ROS graph; print the outcomes."""
+        _ros_episode(ros, policy, stage, episodes, not free_running, quirks, weights, json_out)
+
+    return sub
+
+
+app.add_typer(_ros_app(2), name="ros2")
+app.add_typer(_ros_app(1), name="ros1")
 
 
 def _write_report(exp_dir: Path, report_out: Path, console, episodes: int = 100) -> None:

@@ -4,6 +4,7 @@ Each call moves one flat float32 array each way: a jitted call with many small p
 leaves costs several times more in dispatch than the simulation itself. The layout:
 
 ``state``: pos(2) heading(1) goal(2) d0(1) mover_phase(M) time(1) steps(1) prev_action(2)
+scan(B, with ``scan_period > 1``) pending(2D, with ``action_delay = D``)
 
 ``output`` of a step: key(K, 16-bit halves as floats) state(S) obs(44) reward terminated truncated
 outcome goal_distance goal_angle initial_goal_distance min_obstacle_dist v omega
@@ -44,24 +45,32 @@ def key_size() -> int:
     return 2 * int(shape[-1])
 
 
-def state_size(n_movers: int) -> int:
-    return 10 + n_movers
+def _option_sizes(params: EnvParams) -> tuple[int, int]:
+    scan, pending = jax.eval_shape(lambda: core.option_state(params))
+    return int(np.prod(scan.shape)), int(np.prod(pending.shape))
+
+
+def state_size(params: EnvParams) -> int:
+    return 10 + params.n_movers + sum(_option_sizes(params))
 
 
 def flatten_state(state: core.EnvState):
     return jnp.concatenate([
         state.pos, state.heading[None], state.goal, state.initial_goal_distance[None],
         state.mover_phase, state.time[None], state.steps.astype(jnp.float32)[None],
-        state.prev_action,
+        state.prev_action, state.scan, state.pending.reshape(-1),
     ]).astype(jnp.float32)
 
 
-def unflatten_state(flat, n_movers: int) -> core.EnvState:
-    m = n_movers
+def unflatten_state(flat, params: EnvParams) -> core.EnvState:
+    m = params.n_movers
+    n_scan, n_pending = _option_sizes(params)
+    o = 10 + m
     return core.EnvState(
         pos=flat[0:2], heading=flat[2], goal=flat[3:5], initial_goal_distance=flat[5],
         mover_phase=flat[6:6 + m], time=flat[6 + m], steps=flat[7 + m].astype(jnp.int32),
-        prev_action=flat[8 + m:10 + m],
+        prev_action=flat[8 + m:10 + m], scan=flat[o:o + n_scan],
+        pending=flat[o + n_scan:o + n_scan + n_pending].reshape(-1, 2),
     )
 
 
@@ -111,7 +120,7 @@ def _reset_flat(params: EnvParams, key_bits):
 
 def _step_flat(params: EnvParams, key_bits, flat_state, action):
     key, sub = jax.random.split(_unkey(key_bits))
-    state = unflatten_state(flat_state, params.n_movers)
+    state = unflatten_state(flat_state, params)
     obs, new_state, reward, terminated, truncated, info = core.step(sub, state, action, params)
     return _pack(key, new_state, obs, reward, terminated, truncated, info)
 
@@ -131,9 +140,9 @@ def _episode_step_packed(params: EnvParams, packed):
     of step ``t`` (the state's step count) from ``fold_in(noise_key, t)``; the noise key is
     handed back unchanged."""
     k = key_size()
-    s = state_size(params.n_movers)
+    s = state_size(params)
     noise_key = _unkey(packed[:k])
-    state = unflatten_state(packed[k:k + s], params.n_movers)
+    state = unflatten_state(packed[k:k + s], params)
     sub = jax.random.fold_in(noise_key, state.steps.astype(jnp.uint32))
     obs, new_state, reward, terminated, truncated, info = core.step(sub, state, packed[k + s:k + s + 2], params)
     return _pack(noise_key, new_state, obs, reward, terminated, truncated, info)
@@ -142,7 +151,7 @@ def _episode_step_packed(params: EnvParams, packed):
 def _observe_flat(params: EnvParams, key_bits, flat_state):
     """Observation and info of an explicitly built state (reset with options)."""
     key, sub = jax.random.split(_unkey(key_bits))
-    state = unflatten_state(flat_state, params.n_movers)
+    state = unflatten_state(flat_state, params)
     obs = core.observation(sub, params, state)
     info = core.reset_info(params, state)
     zero = jnp.array(False)
@@ -153,7 +162,7 @@ def _step_packed(params: EnvParams, packed):
     """``_step_flat`` with one input array, key(K) | state(S) | action(2): every extra
     host array of a call costs a transfer, and the single env pays it each step."""
     k = key_size()
-    s = state_size(params.n_movers)
+    s = state_size(params)
     return _step_flat(params, packed[:k], packed[k:k + s], packed[k + s:k + s + 2])
 
 
@@ -179,9 +188,9 @@ vector_step_flat = jax.jit(_vector_step_flat)
 class Layout:
     """Slices of the flat output for a given number of movers."""
 
-    def __init__(self, n_movers: int):
+    def __init__(self, params: EnvParams):
         k = key_size()
-        s = state_size(n_movers)
+        s = state_size(params)
         self.key = slice(0, k)
         self.state = slice(k, k + s)
         o = k + s

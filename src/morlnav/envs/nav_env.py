@@ -82,7 +82,7 @@ def to_normalised_action(action, discrete: bool, num_envs: int | None = None) ->
 def state_frame(params, flat_state, obs=None, size: int = 480, trail=None) -> np.ndarray:
     """A top-down RGB frame of a flat state (``jitted`` layout), with the LiDAR rays of
     ``obs`` when given."""
-    s = jitted.unflatten_state(flat_state, params.n_movers)
+    s = jitted.unflatten_state(flat_state, params)
     movers = np.asarray(core.mover_positions(params, s.mover_phase, s.time))
     ranges = None if obs is None else obs[:params.n_beams] * params.lidar_max
     return draw_frame(params.arena_half_width, np.asarray(params.boxes), movers, np.asarray(params.mover_radius),
@@ -116,6 +116,8 @@ class NavEnv(gym.Env):
         dt: control step in simulated seconds.
         timeout: episode limit in simulated seconds (``truncated`` when reached).
         random_mover_phase: random start point on each mover's loop per episode.
+        lidar_dropout, scan_period, action_delay: the sim-to-real options of
+            :func:`morlnav.make_params` (off by default).
         render_mode: ``"rgb_array"`` or ``"human"``.
     """
 
@@ -124,6 +126,7 @@ class NavEnv(gym.Env):
     def __init__(self, stage: str | Path | Stage = "B", *, discrete: bool = False,
                  reward: str = "paper", lidar_noise: float = 0.01, dt: float = 0.1,
                  timeout: float = 50.0, random_mover_phase: bool = True,
+                 lidar_dropout: float = 0.0, scan_period: int = 1, action_delay: int = 0,
                  render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; "
@@ -131,15 +134,17 @@ class NavEnv(gym.Env):
         prefer_synchronous_dispatch()  # before JAX starts, if it has not (morlnav.envs.dispatch)
         self._kwargs = dict(stage=stage, discrete=discrete, reward=reward, lidar_noise=lidar_noise,
                             dt=dt, timeout=timeout, random_mover_phase=random_mover_phase,
+                            lidar_dropout=lidar_dropout, scan_period=scan_period, action_delay=action_delay,
                             render_mode=render_mode)
-        self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout,
-                                  lidar_noise=lidar_noise, random_mover_phase=random_mover_phase)
+        self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout, lidar_noise=lidar_noise,
+                                  random_mover_phase=random_mover_phase, lidar_dropout=lidar_dropout,
+                                  scan_period=scan_period, action_delay=action_delay)
         self.discrete = bool(discrete)
         self.render_mode = render_mode
         self.observation_space = observation_space()
         self.action_space = action_space(self.discrete)
         self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / dt))))
-        self._layout = jitted.Layout(self.params.n_movers)
+        self._layout = jitted.Layout(self.params)
         self._key_bits: np.ndarray | None = None
         self._noise_bits: np.ndarray | None = None  # the noise key of an episode_key episode
         self._flat_state: np.ndarray | None = None
@@ -221,7 +226,7 @@ class NavEnv(gym.Env):
         """The current simulator state as NumPy values (pose, goal, time, movers...)."""
         if self._flat_state is None:
             raise RuntimeError("call reset() first")
-        return jitted.unflatten_state(self._flat_state, self.params.n_movers)._asdict()
+        return jitted.unflatten_state(self._flat_state, self.params)._asdict()
 
     def mover_positions(self) -> np.ndarray:
         """Mover centres (M, 2) at the current simulated time."""
@@ -262,7 +267,7 @@ class NavEnv(gym.Env):
         unknown = sorted(set(options) - allowed)
         if unknown:
             raise ValueError(f"unknown reset option {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
-        s = jitted.unflatten_state(out[self._layout.state], self.params.n_movers)
+        s = jitted.unflatten_state(out[self._layout.state], self.params)
         pos = self._place_option(options, "start", s.pos)
         goal = self._place_option(options, "goal", s.goal)
         heading = _finite_option(options, "heading", s.heading, ())

@@ -38,6 +38,7 @@ class NavVectorEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs: int = 1, stage: str | Path | Stage = "B", *, discrete: bool = False,
                  reward: str = "paper", lidar_noise: float = 0.01, dt: float = 0.1,
                  timeout: float = 50.0, random_mover_phase: bool = True,
+                 lidar_dropout: float = 0.0, scan_period: int = 1, action_delay: int = 0,
                  render_mode: str | None = None, max_episode_steps: int | None = None):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
@@ -45,8 +46,9 @@ class NavVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"render_mode must be 'rgb_array' or None for the vector env; got {render_mode!r}")
         if max_episode_steps is not None:
             timeout = float(max_episode_steps) * float(dt)
-        self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout,
-                                  lidar_noise=lidar_noise, random_mover_phase=random_mover_phase)
+        self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout, lidar_noise=lidar_noise,
+                                  random_mover_phase=random_mover_phase, lidar_dropout=lidar_dropout,
+                                  scan_period=scan_period, action_delay=action_delay)
         self.num_envs = num_envs
         self.discrete = bool(discrete)
         self.render_mode = render_mode
@@ -54,7 +56,7 @@ class NavVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = action_space(self.discrete)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._layout = jitted.Layout(self.params.n_movers)
+        self._layout = jitted.Layout(self.params)
         self._out: np.ndarray | None = None
         self._needs_reset = np.zeros(num_envs, dtype=bool)
 

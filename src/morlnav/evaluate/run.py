@@ -8,18 +8,20 @@ front, with :func:`evaluate_front_run`.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from pathlib import Path
 
 import jax
 import numpy as np
+from rich.table import Table
 
 from morlnav.agents import multi_objective_names, with_preference
 from morlnav.agents.preferences import NAMED_PREFERENCES, PreferenceError, check_weights, weight_grid
 from morlnav.evaluate.pareto import evaluate_front
-from morlnav.evaluate.suite import check_episodes, evaluate, write_json
+from morlnav.evaluate.suite import check_episodes, evaluate, format_mean_ci, write_json
 from morlnav.runs import RunWarning, env_params, load_policy
-from morlnav.runs.config import ConfigError, check_suite_size, current_stage_digest, resolve_stage
+from morlnav.runs.config import ConfigError, check_suite_size, current_stage_digest, env_kwargs, resolve_stage
 
 
 def _run_meta(run_dir, cfg) -> dict:
@@ -80,6 +82,56 @@ def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None 
     return summary
 
 
+# ``eval --perturb``: the sim-to-real options one at a time, then all together, on top of the
+# run's own world (docs/DEPLOY.md: an LDS with 10% invalid readings, a 5 Hz scan at 10 Hz
+# control, a command one step late).
+PERTURBATIONS = {"lidar_dropout": 0.1, "scan_period": 2, "action_delay": 1}
+
+
+def perturbations() -> list[tuple[str, dict]]:
+    """``[(name, env settings)]`` of :data:`PERTURBATIONS`: none, each alone, all together."""
+    return [("as trained", {}), *[(f"{k}={v}", {k: v}) for k, v in PERTURBATIONS.items()],
+            ("all together", dict(PERTURBATIONS))]
+
+
+def evaluate_perturbed_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None = None,
+                           suite_seed: int | None = None, json_out: str | Path | None = None, weights=None) -> dict:
+    """The suite of :func:`evaluate_run` under each of :func:`perturbations`: ``{"conditions":
+    [{"name", "env", "summary"}], "run"}`` (the same starts, goals and mover phases in each)."""
+    check_episodes(episodes)
+    cfg, agent, policy_params, params = policy_on_stage(run_dir, stage)
+    policy_params, w = _policy_at(run_dir, agent, policy_params, weights)
+    conditions = []
+    for name, change in perturbations():
+        p = dataclasses.replace(params, **change)
+        summary = evaluate(p, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
+        summary["suite"].update({k: getattr(p, k) for k in PERTURBATIONS})
+        conditions.append({"name": name, "env": change, "summary": summary})
+    out = {"run": _run_meta(run_dir, cfg), "seeds": list(cfg.seeds), "conditions": conditions}
+    if w is not None:
+        out["preference"] = [float(x) for x in w]
+    if json_out is not None:
+        write_json(out, json_out)
+    return out
+
+
+def format_perturbed_table(result: dict) -> Table:
+    """One row per condition: success, collisions, timeouts, time to goal, return (mean ± 95% CI)."""
+    first = result["conditions"][0]["summary"]["suite"]
+    table = Table(title=f"Sim-to-real perturbations: stage {first['stage']}, {first['episodes']} episodes x "
+                        f"{first['seeds']} seed(s)")
+    keys = [("success_rate", "success", True), ("collision_rate", "collisions", True),
+            ("timeout_rate", "timeouts", True), ("time_to_goal", "time to goal (s)", False),
+            ("return", "return", False)]
+    table.add_column("condition")
+    for _, label, _ in keys:
+        table.add_column(label, justify="right")
+    for c in result["conditions"]:
+        agg = c["summary"]["across_seeds"]
+        table.add_row(c["name"], *(format_mean_ci(agg[k], percent=pct, digits=1) for k, _, pct in keys))
+    return table
+
+
 def front_weights(weights=None, grid: int | None = None) -> np.ndarray:
     """The preferences of a front: ``weights`` ``(k, N_OBJECTIVES)`` or the simplex grid of ``grid``
     partitions (exactly one of them)."""
@@ -126,8 +178,7 @@ def render_run(run_dir: str | Path, out: str | Path, episodes: int = 3, *, seed_
     one = jax.tree.map(lambda x: x[seed_index], policy_params)
     act = jax.jit(agent.greedy)
     e = cfg.env
-    env = NavEnv(stage or e.stage, reward=e.reward, dt=e.dt, timeout=e.timeout, lidar_noise=e.lidar_noise,
-                 random_mover_phase=e.random_mover_phase, render_mode="rgb_array")
+    env = NavEnv(stage or e.stage, **env_kwargs(e), render_mode="rgb_array")
     frames, summaries = record_episodes(env, lambda obs: np.asarray(act(one, obs)), episodes, seed=0, size=size)
     env.close()
     return write_video(frames, out, fps), summaries

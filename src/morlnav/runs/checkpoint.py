@@ -142,6 +142,18 @@ def recover(ckpt_dir: Path, before: int | None = None) -> tuple[dict[str, Any] |
     return None, bad
 
 
+def _with_empty_leaves(raw: list, refs: list) -> list:
+    """A checkpoint written before the template gained zero-sized leaves (the world's
+    sim-to-real options, off) lacks exactly those: they hold nothing, so insert them."""
+    empty = [i for i, ref in enumerate(refs) if 0 in ref.shape]
+    if not empty or len(raw) + len(empty) != len(refs):
+        return raw
+    out, it = [], iter(raw)
+    for i, ref in enumerate(refs):
+        out.append(np.zeros(ref.shape, ref.dtype) if i in empty else next(it))
+    return out
+
+
 def load(ckpt_dir: Path, template, adapt: Callable | None = None,
          record: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
     """Read a checkpoint (the newest, or the one ``record`` names) into the structure of
@@ -167,6 +179,7 @@ def load(ckpt_dir: Path, template, adapt: Callable | None = None,
         raise CheckpointError(f"checkpoint {path} cannot be read ({exc!r})") from exc
     if adapt is not None:
         raw = adapt(record, raw)
+    raw = _with_empty_leaves(raw, [ref for _, ref in flat])
     if len(raw) != len(flat):
         raise CheckpointError(f"checkpoint {path} has {len(raw)} arrays, expected {len(flat)} "
                               "(was it written by a different config?)")

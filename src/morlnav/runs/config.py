@@ -30,7 +30,16 @@ import yaml
 from morlnav.agents import ALGORITHMS, get_algorithm, multi_objective_names
 from morlnav.agents.base import max_updates_per_step
 from morlnav.settings import ConfigError, as_dict, check, coerce, field_types, nearest, setting
-from morlnav.sim.params import MAX_EPISODE_STEPS, MAX_SUBSTEP_TRAVEL, MAX_SUBSTEPS, REWARD_VARIANTS, V_MAX, make_params
+from morlnav.sim.params import (
+    MAX_ACTION_DELAY,
+    MAX_EPISODE_STEPS,
+    MAX_SCAN_PERIOD,
+    MAX_SUBSTEP_TRAVEL,
+    MAX_SUBSTEPS,
+    REWARD_VARIANTS,
+    V_MAX,
+    make_params,
+)
 from morlnav.sim.rewards import N_OBJECTIVES
 from morlnav.sim.stage import Stage, StageError, available_stages, load_stage
 
@@ -62,6 +71,10 @@ class EnvConfig:
     timeout: float = setting(50.0, gt=0.0)
     lidar_noise: float = setting(0.01, ge=0.0)
     random_mover_phase: bool = setting(True)
+    # Sim-to-real options (docs/DEPLOY.md); the defaults are the world without them.
+    lidar_dropout: float = setting(0.0, ge=0.0, le=0.99)  # probability a beam reads invalid
+    scan_period: int = setting(1, ge=1, le=MAX_SCAN_PERIOD)  # control steps between LiDAR refreshes
+    action_delay: int = setting(0, ge=0, le=MAX_ACTION_DELAY)  # control steps from command to effect
 
 
 MAX_UPDATES_PER_STEP = 1024  # batches sampled per step of a seed: ceil(num_envs / train_every) * gradient_steps
@@ -340,11 +353,16 @@ def env_params(cfg: RunConfig, stage: str | None = None):
     return params_of(cfg.env, stage)
 
 
+def env_kwargs(e: EnvConfig) -> dict[str, Any]:
+    """The keyword arguments of :func:`morlnav.make_params` (and of the Gymnasium envs) that
+    an ``env`` section sets, all but the stage."""
+    return {k: v for k, v in as_dict(e).items() if k != "stage"}
+
+
 def params_of(e: EnvConfig, stage: str | None = None):
     """The simulator parameters of an ``env`` section (on ``stage`` instead, if given)."""
     try:
-        return make_params(stage or e.stage, reward=e.reward, dt=e.dt, timeout=e.timeout, lidar_noise=e.lidar_noise,
-                           random_mover_phase=e.random_mover_phase)
+        return make_params(stage or e.stage, **env_kwargs(e))
     except StageError as exc:
         raise ConfigError(str(exc)) from exc
 

@@ -49,7 +49,11 @@ class EnvState(NamedTuple):
     mover_phase: jax.Array  # (M,) s, each mover's clock offset
     time: jax.Array  # () simulated seconds since reset
     steps: jax.Array  # () int32
-    prev_action: jax.Array  # (2,) normalised
+    prev_action: jax.Array  # (2,) normalised: the last command (what the policy sees)
+    # The sim-to-real options' state; zero-sized when the option is off, so that the default
+    # world carries nothing more (and checkpoints written before the options still load).
+    scan: jax.Array  # (n_beams,) the normalised ranges last refreshed (scan_period > 1), else (0,)
+    pending: jax.Array  # (action_delay, 2) commands not yet in effect, oldest first, else (0, 2)
 
 
 # ----------------------------------------------------------------------------- world
@@ -103,6 +107,36 @@ def lidar_ranges(key, params: EnvParams, pos, heading, movers):
     return dist
 
 
+def fill_invalid(ranges, valid, fill):
+    """Invalid beams take the range of the nearest valid beam (circular index distance; at
+    equal distance the counter-clockwise one, index ``i + d``), or ``fill`` when no beam is
+    valid: the rule of the deployment runtime (:mod:`morlnav.deploy.runtime`), so that a
+    policy trained with ``lidar_dropout`` sees what it will see on the robot."""
+    n = ranges.shape[0]
+    idx = jnp.arange(n)
+    d = (idx[None, :] - idx[:, None]) % n  # counter-clockwise offset from beam i to beam j
+    cost = jnp.where(d <= n - d, 2 * d, 2 * (n - d) + 1)
+    cost = jnp.where(valid[None, :], cost, 4 * n)
+    nearest = jnp.argmin(cost, axis=1)
+    return jnp.where(jnp.any(valid), jnp.where(valid, ranges, ranges[nearest]), jnp.full_like(ranges, fill))
+
+
+def sensed_ranges(key, params: EnvParams, state: EnvState, movers):
+    """The normalised ranges the policy sees at ``state``: a fresh scan (noise, then dropout
+    filled as the robot's runtime fills it), or, with ``scan_period = k > 1``, the scan of
+    the last step count that is a multiple of ``k`` (``state.scan``)."""
+    if params.lidar_dropout > 0:
+        key, k_drop = jax.random.split(key)
+    ranges = lidar_ranges(key, params, state.pos, state.heading, movers)
+    if params.lidar_dropout > 0:
+        valid = jax.random.uniform(k_drop, ranges.shape) >= params.lidar_dropout
+        ranges = fill_invalid(ranges, valid, params.lidar_max)
+    fresh = jnp.clip(ranges / params.lidar_max, 0.0, 1.0)
+    if params.scan_period > 1:
+        return jnp.where(state.steps % params.scan_period == 0, fresh, state.scan)
+    return fresh
+
+
 def _normal16(key, n):
     """``n`` standard normals from 16 random bits each (inverse CDF).
 
@@ -127,19 +161,36 @@ def goal_polar(pos, heading, goal):
     return dist, angle
 
 
-def observation(key, params: EnvParams, state: EnvState, movers=None):
-    """The 44-value float32 observation of ``state`` (``movers``: their positions at
-    ``state.time`` when the caller has them already)."""
+def observe(key, params: EnvParams, state: EnvState, movers=None):
+    """``(obs, state)``: the 44-value float32 observation of ``state`` and the state with the
+    scan it holds updated (``movers``: their positions at ``state.time`` when the caller has
+    them already)."""
     if movers is None:
         movers = mover_positions(params, state.mover_phase, state.time)
-    ranges = lidar_ranges(key, params, state.pos, state.heading, movers)
+    scan = sensed_ranges(key, params, state, movers)
+    if params.scan_period > 1:
+        state = state._replace(scan=scan)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
-    return jnp.concatenate([
-        jnp.clip(ranges / params.lidar_max, 0.0, 1.0),
+    obs = jnp.concatenate([
+        scan,
         jnp.clip(dist / params.goal_distance_norm, 0.0, 1.0)[None],
         (angle / jnp.pi)[None],
         state.prev_action,
     ]).astype(jnp.float32)
+    return obs, state
+
+
+def observation(key, params: EnvParams, state: EnvState, movers=None):
+    """The 44-value float32 observation of ``state`` (see :func:`observe`)."""
+    return observe(key, params, state, movers)[0]
+
+
+def option_state(params: EnvParams):
+    """``(scan, pending)`` of a fresh episode: no held scan yet, and ``action_delay`` rest
+    commands queued (the robot starts at rest)."""
+    scan = jnp.zeros((params.n_beams if params.scan_period > 1 else 0,), jnp.float32)
+    pending = jnp.tile(jnp.asarray(REST_ACTION, jnp.float32), (params.action_delay, 1))
+    return scan, pending
 
 
 def unicycle(pos, heading, v, omega, h):
@@ -209,6 +260,7 @@ def reset(key, params: EnvParams):
     movers = mover_positions(params, phase, jnp.float32(0.0))
     start, goal = _sample_start_goal(k_pose, params, movers)
     heading = jax.random.uniform(k_head, (), minval=-jnp.pi, maxval=jnp.pi)
+    scan, pending = option_state(params)
     state = EnvState(
         pos=start,
         heading=heading,
@@ -218,8 +270,11 @@ def reset(key, params: EnvParams):
         time=jnp.float32(0.0),
         steps=jnp.int32(0),
         prev_action=jnp.array(REST_ACTION, jnp.float32),
+        scan=scan,
+        pending=pending,
     )
-    return observation(k_obs, params, state, movers), state
+    obs, state = observe(k_obs, params, state, movers)
+    return obs, state
 
 
 def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.0, steps=0,
@@ -229,6 +284,7 @@ def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.
     goal = jnp.asarray(goal, jnp.float32)
     if mover_phase is None:
         mover_phase = jnp.zeros((params.n_movers,), jnp.float32)
+    scan, pending = option_state(params)
     return EnvState(
         pos=pos,
         heading=jnp.float32(heading),
@@ -238,6 +294,8 @@ def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.
         time=jnp.float32(time),
         steps=jnp.int32(steps),
         prev_action=jnp.asarray(prev_action, jnp.float32),
+        scan=scan,
+        pending=pending,
     )
 
 
@@ -245,8 +303,16 @@ def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.
 
 
 def step(key, state: EnvState, action, params: EnvParams):
-    """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
+    """Advance one control step. Returns (obs, state, reward, terminated, truncated, info).
+
+    With ``action_delay = d > 0`` the robot moves by the command of ``d`` steps ago (the
+    rest command in an episode's first ``d`` steps); the observation's previous action is
+    always the newest command."""
     a, v, omega = action_to_velocity(params, action)
+    pending = state.pending
+    if params.action_delay > 0:
+        _, v, omega = action_to_velocity(params, pending[0])
+        pending = jnp.concatenate([pending[1:], a[None]], axis=0)
 
     # Poses and clearances at n_substeps points along the arc; stop at the first collision.
     n = params.n_substeps
@@ -282,8 +348,8 @@ def step(key, state: EnvState, action, params: EnvParams):
     reward = scalar_reward(components)
 
     new_state = state._replace(pos=pos, heading=heading, time=state.time + h_stop, steps=steps,
-                               prev_action=a)
-    obs = observation(key, params, new_state, movers)
+                               prev_action=a, pending=pending)
+    obs, new_state = observe(key, params, new_state, movers)
     terminated = (outcome == SUCCESS) | (outcome == COLLISION_WALL) | (outcome == COLLISION_OBSTACLE)
     truncated = outcome == TIMEOUT
     info = {

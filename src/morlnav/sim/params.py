@@ -44,6 +44,9 @@ MAX_SUBSTEP_TRAVEL = 0.05
 # (~7.3 s) or an episode of more than MAX_EPISODE_STEPS steps would compile and run for hours.
 MAX_SUBSTEPS = 32
 MAX_EPISODE_STEPS = 20_000
+# The sim-to-real options' bounds: beyond them a setting is a mistake, not a robot.
+MAX_SCAN_PERIOD = 100
+MAX_ACTION_DELAY = 50
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +67,10 @@ class EnvParams:
     timeout_steps: int = 500
     lidar_noise: float = 0.01
     random_mover_phase: bool = True
+    # Sim-to-real options (0, 1, 0: off, today's world exactly).
+    lidar_dropout: float = 0.0  # probability that a beam reads invalid (then filled as the robot fills it)
+    scan_period: int = 1  # control steps between LiDAR refreshes (2: a 5 Hz scan at 10 Hz control)
+    action_delay: int = 0  # control steps between a command and its effect
     n_substeps: int = 1
     v_max: float = V_MAX
     w_max: float = W_MAX
@@ -134,6 +141,9 @@ def make_params(
     timeout: float = 50.0,
     lidar_noise: float = 0.01,
     random_mover_phase: bool = True,
+    lidar_dropout: float = 0.0,
+    scan_period: int = 1,
+    action_delay: int = 0,
 ) -> EnvParams:
     """Build validated simulator parameters.
 
@@ -148,6 +158,12 @@ def make_params(
         lidar_noise: standard deviation of the Gaussian range noise in metres, >= 0.
         random_mover_phase: start each mover at a random point of its loop (True) or at
             the loop's start (False).
+        lidar_dropout: probability in [0, 1) that a beam reads invalid at a scan; an
+            invalid beam takes the nearest valid beam's range, as the robot's runtime does.
+        scan_period: the LiDAR refreshes every ``scan_period`` control steps (an integer
+            in [1, 100]); in between the policy sees the last scan.
+        action_delay: control steps (an integer in [0, 50]) between a command and its
+            effect on the robot.
     """
     if reward not in REWARD_VARIANTS:
         raise ValueError(f"reward must be one of {', '.join(REWARD_VARIANTS)}; got {reward!r}")
@@ -156,6 +172,12 @@ def make_params(
             raise ValueError(f"{name} must be a finite number > 0 (seconds); got {value!r}")
     if not _is_real(lidar_noise) or not math.isfinite(lidar_noise) or lidar_noise < 0:
         raise ValueError(f"lidar_noise must be a finite number >= 0 (metres); got {lidar_noise!r}")
+    if not _is_real(lidar_dropout) or not 0.0 <= lidar_dropout < 1.0:
+        raise ValueError(f"lidar_dropout must be a probability in [0, 1); got {lidar_dropout!r}")
+    for name, value, lo, hi in (("scan_period", scan_period, 1, MAX_SCAN_PERIOD),
+                                ("action_delay", action_delay, 0, MAX_ACTION_DELAY)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+            raise ValueError(f"{name} must be an integer in [{lo}, {hi}] (control steps); got {value!r}")
     n_substeps = max(1, math.ceil(V_MAX * float(dt) / MAX_SUBSTEP_TRAVEL - 1e-9))
     if n_substeps > MAX_SUBSTEPS:
         raise ValueError(f"dt must be <= {MAX_SUBSTEPS * MAX_SUBSTEP_TRAVEL / V_MAX:.2f} s (at most {MAX_SUBSTEPS} "
@@ -182,6 +204,9 @@ def make_params(
         timeout_steps=timeout_steps,
         lidar_noise=float(lidar_noise),
         random_mover_phase=bool(random_mover_phase),
+        lidar_dropout=float(lidar_dropout),
+        scan_period=int(scan_period),
+        action_delay=int(action_delay),
         n_substeps=n_substeps,
         fallback_start=fallback_start,
         fallback_goal=fallback_goal,
