@@ -156,7 +156,6 @@ def run_episodes(ros: int, policy_dir: str | Path, stage: str | None = None, epi
 
     Returns the robot's results (:mod:`morlnav.deploy.simrobot`), ``node_log`` (what the
     node logged) and, in lockstep, ``comparison`` (:func:`compare`)."""
-    check_ros(ros)
     policy_dir = Path(policy_dir).resolve()
     meta = runtime.read_meta(str(policy_dir))
     script = policy_dir / ("ros2_node.py" if ros == 2 else "ros1_node.py")
@@ -168,6 +167,7 @@ def run_episodes(ros: int, policy_dir: str | Path, stage: str | None = None, epi
     if bad:
         raise GraphError(f"unknown quirk {bad[0]!r}; valid: {', '.join(QUIRKS)}")
     params = world_params(meta, stage)  # a bad stage is refused here, before anything starts
+    check_ros(ros)
     work = Path(workdir or tempfile.mkdtemp(prefix="morlnav-ros-"))
     work.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)

@@ -101,9 +101,12 @@ class PolicyNode:
 
 
 def main(argv=None) -> int:
-    from rclpy.signals import SignalHandlerOptions
+    try:  # SIGINT is ours: zero twists first, then shutdown
+        from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)  # SIGINT: zero twists first
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except ImportError:  # an rclpy before Humble
+        rclpy.init(args=argv)
     node = rclpy.create_node("morlnav_policy")
     try:
         policy_node = PolicyNode(node)

@@ -2,8 +2,8 @@
 
 ``morlnav export`` copies this file into the policy folder as ``morlnav_runtime.py``
 beside ``policy.npz`` and ``policy.json``; the ROS nodes next to it import it. It runs on
-Python >= 3.10 with NumPy >= 1.21 (a TurtleBot3's Ubuntu 22.04 / ROS 2 Humble, 24.04 /
-Jazzy, or 20.04 / ROS 1 Noetic) and needs nothing else.
+Python >= 3.8 with NumPy >= 1.17 (a TurtleBot3's Ubuntu 22.04 / ROS 2 Humble: Python
+3.10, 24.04 / Jazzy: 3.12, or 20.04 / ROS 1 Noetic: 3.8) and needs nothing else.
 
 - :func:`load` reads a policy folder into a :class:`Policy`: ``act(obs, preference)`` is
   the trained greedy policy (the normalised action ``a`` in [-1, 1]^2), ``velocity(a)``
@@ -146,7 +146,7 @@ def load(folder: str) -> Policy:
         except (KeyError, TypeError) as exc:
             raise PolicyFormatError(f"{POLICY_JSON}: network.layers names an array {POLICY_NPZ} lacks ({exc})") from exc
     sizes = [weights[0][0].shape[0]] + [w.shape[1] for w, _ in weights]
-    if any(w.shape[0] != n or b.shape != (w.shape[1],) for (w, b), n in zip(weights, sizes[:-1], strict=True)):
+    if any(w.shape[0] != sizes[i] or b.shape != (w.shape[1],) for i, (w, b) in enumerate(weights)):
         raise PolicyFormatError(f"{POLICY_NPZ}: the layers do not chain (sizes {sizes})")
     kind = _field(meta, "actions.kind")
     if kind not in ("continuous", "discrete"):
