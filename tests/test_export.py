@@ -19,7 +19,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
-from conftest import DEPLOY_ALGOS
+from conftest import TINY_ALGOS
 from typer.testing import CliRunner
 
 from morlnav.agents import with_preference
@@ -80,10 +80,10 @@ def _reference(run, obs, seed_index, w):
     return np.asarray(jax.vmap(lambda o: agent.greedy(one, o))(obs))
 
 
-@pytest.mark.parametrize("algo", DEPLOY_ALGOS)
-def test_exported_policy_acts_as_load_policy_without_jax(deploy_runs, algo, tmp_path):
+@pytest.mark.parametrize("algo", TINY_ALGOS)
+def test_exported_policy_acts_as_load_policy_without_jax(tiny_runs, algo, tmp_path):
     pytest.importorskip("onnx")
-    run = deploy_runs[algo]
+    run = tiny_runs[algo][1]
     multi = algo.startswith("mo-") or algo == "envelope-dqn"
     out = export_policy(run, tmp_path / "export", seed_index=1, weights=SAFETY if multi else None, onnx=True)
     obs = _random_obs()
@@ -111,11 +111,11 @@ def importlib_missing(name: str) -> bool:
     return importlib.util.find_spec(name) is None
 
 
-def test_policy_json_says_how_to_act(deploy_runs, tmp_path):
-    out = export_policy(deploy_runs["envelope-dqn"], tmp_path / "e", weights=SAFETY)
+def test_policy_json_says_how_to_act(tiny_runs, tmp_path):
+    out = export_policy(tiny_runs["envelope-dqn"][1], tmp_path / "e", weights=SAFETY)
     meta = json.loads((out / "policy.json").read_text())
     assert meta["format"] == runtime.FORMAT and meta["algo"] == "envelope-dqn" and meta["stage"] == "B"
-    assert meta["seed"] == 0 and meta["episodes_trained"] == 2
+    assert meta["seed"] == 0 and meta["episodes_trained"] == 4
     assert meta["network"]["sizes"] == [48, 8, 8, 20] and meta["network"]["output"] == "linear"
     obs = meta["observation"]
     assert (obs["size"], obs["beams"], obs["range_max"], obs["goal_distance_norm"]) == (44, 40, 3.5, 5.94)
@@ -124,8 +124,8 @@ def test_policy_json_says_how_to_act(deploy_runs, tmp_path):
     assert meta["preference"]["dim"] == 4 and meta["preference"]["default"] == pytest.approx(SAFETY)
     assert meta["preference"]["objectives"] == ["goal", "safety", "speed", "smoothness"]
     assert meta["robot"] == {"collision_distance": 0.13, "goal_tolerance": 0.2, "control_period": 0.1,
-                             "timeout": pytest.approx(10.0)}
-    td3 = json.loads((export_policy(deploy_runs["td3"], tmp_path / "t") / "policy.json").read_text())
+                             "timeout": pytest.approx(3.0)}
+    td3 = json.loads((export_policy(tiny_runs["td3"][1], tmp_path / "t") / "policy.json").read_text())
     assert td3["preference"] == {"dim": 0} and td3["network"]["output"] == "tanh"
     assert td3["actions"]["kind"] == "continuous" and (td3["actions"]["v_max"], td3["actions"]["w_max"]) == (0.22, 2.0)
     names = sorted(p.name for p in (tmp_path / "t").iterdir())
@@ -147,14 +147,14 @@ def test_the_runtime_imports_only_the_standard_library_and_numpy():
             assert imported <= allowed, imported - allowed
 
 
-def test_export_cli_writes_the_folder_and_refuses_bad_input(deploy_runs, tmp_path):
+def test_export_cli_writes_the_folder_and_refuses_bad_input(tiny_runs, tmp_path):
     out = tmp_path / "policy"
-    res = cli.invoke(app, ["export", str(deploy_runs["mo-td3"]), "--out", str(out), "--seed-index", "1",
+    res = cli.invoke(app, ["export", str(tiny_runs["mo-td3"][1]), "--out", str(out), "--seed-index", "1",
                            "--weights", "safety"])
     assert res.exit_code == 0, res.output
     assert "wrote" in res.output and (out / "policy.npz").is_file()
     assert json.loads((out / "policy.json").read_text())["seed"] == 1
-    again = cli.invoke(app, ["export", str(deploy_runs["mo-td3"]), "--out", str(out)])  # re-export in place
+    again = cli.invoke(app, ["export", str(tiny_runs["mo-td3"][1]), "--out", str(out)])  # re-export in place
     assert again.exit_code == 0, again.output
 
     def error(args):
@@ -164,21 +164,21 @@ def test_export_cli_writes_the_folder_and_refuses_bad_input(deploy_runs, tmp_pat
 
     (tmp_path / "empty_run").mkdir()
     assert "has no policy to export" in error([str(tmp_path / "empty_run"), "--out", str(tmp_path / "x")])
-    assert "--seed-index must be in [0, 2)" in error([str(deploy_runs["td3"]), "--out", str(tmp_path / "y"),
+    assert "--seed-index must be in [0, 2)" in error([str(tiny_runs["td3"][1]), "--out", str(tmp_path / "y"),
                                                        "--seed-index", "2"])
-    assert "takes no --weights" in error([str(deploy_runs["td3"]), "--out", str(tmp_path / "z"), "--weights",
+    assert "takes no --weights" in error([str(tiny_runs["td3"][1]), "--out", str(tmp_path / "z"), "--weights",
                                           "safety"])
     (tmp_path / "busy").mkdir()
     (tmp_path / "busy" / "notes.txt").write_text("mine")
-    assert "notes.txt" in error([str(deploy_runs["td3"]), "--out", str(tmp_path / "busy")])
+    assert "notes.txt" in error([str(tiny_runs["td3"][1]), "--out", str(tmp_path / "busy")])
     assert (tmp_path / "busy" / "notes.txt").read_text() == "mine"  # nothing of the user's lost
 
 
-def test_a_run_whose_policy_and_checkpoints_are_gone_is_an_error_naming_it(deploy_runs, tmp_path):
+def test_a_run_whose_policy_and_checkpoints_are_gone_is_an_error_naming_it(tiny_runs, tmp_path):
     import shutil
 
     run = tmp_path / "gutted"
-    shutil.copytree(deploy_runs["td3"], run)
+    shutil.copytree(tiny_runs["td3"][1], run)
     shutil.rmtree(run / "policies")
     shutil.rmtree(run / "checkpoints")
     with pytest.raises(ExportError, match="gutted has no policy to export"):
@@ -186,8 +186,8 @@ def test_a_run_whose_policy_and_checkpoints_are_gone_is_an_error_naming_it(deplo
     assert not (tmp_path / "out").exists()
 
 
-def test_policy_json_of_another_version_or_missing_fields_is_refused_naming_it(deploy_runs, tmp_path):
-    out = export_policy(deploy_runs["td3"], tmp_path / "p")
+def test_policy_json_of_another_version_or_missing_fields_is_refused_naming_it(tiny_runs, tmp_path):
+    out = export_policy(tiny_runs["td3"][1], tmp_path / "p")
     meta = json.loads((out / "policy.json").read_text())
     (out / "policy.json").write_text(json.dumps({**meta, "format": 99}))
     with pytest.raises(runtime.PolicyFormatError, match="format 99"):

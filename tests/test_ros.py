@@ -83,7 +83,7 @@ def check_lockstep(result, run, episodes=3):
 
 def check_free_running(result):
     c = result["commands"]
-    assert c["count"] > 20 and c["non_finite"] == 0
+    assert c["count"] > 10 and c["non_finite"] == 0
     assert 0.0 <= c["v_min"] and c["v_max"] <= 0.22 + 1e-9 and c["omega_abs_max"] <= 2.0 + 1e-9
     assert c["v_max"] > 0.0  # it drove, not only stood still
     assert "failed" not in result["node_log"] and result["node_exit"] == 0
@@ -91,33 +91,33 @@ def check_free_running(result):
 
 
 @pytest.fixture(scope="module")
-def exported(deploy_runs, tmp_path_factory):
+def exported(tiny_runs, tmp_path_factory):
     root = tmp_path_factory.mktemp("exported")
-    return {algo: export_policy(deploy_runs[algo], root / algo) for algo in ("td3", "dqn", "mo-td3")}
+    return {algo: export_policy(tiny_runs[algo][1], root / algo) for algo in ("td3", "dqn", "mo-td3")}
 
 
 @ROS2
-def test_ros2_lockstep_reproduces_the_in_process_evaluation(deploy_runs, exported, tmp_path):
+def test_ros2_lockstep_reproduces_the_in_process_evaluation(tiny_runs, exported, tmp_path):
     result = run_episodes(2, exported["td3"], "B", 3, lockstep=True, domain_id=domain_id(0), workdir=tmp_path)
-    check_lockstep(result, deploy_runs["td3"])
+    check_lockstep(result, tiny_runs["td3"][1])
 
 
 @ROS1
-def test_ros1_lockstep_reproduces_the_in_process_evaluation(deploy_runs, exported, tmp_path):
+def test_ros1_lockstep_reproduces_the_in_process_evaluation(tiny_runs, exported, tmp_path):
     result = run_episodes(1, exported["dqn"], "B", 3, lockstep=True, workdir=tmp_path)
-    check_lockstep(result, deploy_runs["dqn"])
+    check_lockstep(result, tiny_runs["dqn"][1])
 
 
 @ROS2
 def test_ros2_free_running_with_lds_quirks_keeps_driving_within_the_limits(exported, tmp_path):
-    result = run_episodes(2, exported["td3"], "B", 1, lockstep=False, quirks=("zeros", "varying", "5hz"),
+    result = run_episodes(2, exported["td3"], "B", 3, lockstep=False, quirks=("zeros", "varying", "5hz"),
                           domain_id=domain_id(1), workdir=tmp_path)
     check_free_running(result)
 
 
 @ROS1
 def test_ros1_free_running_with_lds_quirks_keeps_driving_within_the_limits(exported, tmp_path):
-    result = run_episodes(1, exported["dqn"], "B", 1, lockstep=False, quirks=("zeros", "varying", "5hz"),
+    result = run_episodes(1, exported["dqn"], "B", 3, lockstep=False, quirks=("zeros", "varying", "5hz"),
                           workdir=tmp_path)
     check_free_running(result)
 

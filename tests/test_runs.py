@@ -27,9 +27,6 @@ from morlnav.runs.policy import read_policy
 from morlnav.train.runner import Trainer
 
 LEGACY = Path(__file__).parent / "fixtures" / "legacy_runs"
-TINY = {"agent.hidden": [8, 8], "agent.buffer_size": 200, "agent.batch_size": 8, "agent.warmup_steps": 30,
-        "env.timeout": 3.0, "train.tensorboard": False, "train.checkpoint_every": 2, "train.chunk_steps": 32,
-        "train.pareto_every": 0}
 cli = CliRunner()
 
 
@@ -40,17 +37,6 @@ def rows_of(path: Path, drop=("wall_seconds",)) -> list[dict[str, str]]:
 
 def greedy(agent, policy_params, obs):
     return np.asarray(jax.vmap(lambda p: jax.vmap(lambda o: agent.greedy(p, o))(obs))(policy_params))
-
-
-@pytest.fixture(scope="module")
-def tiny_runs(tmp_path_factory):
-    """Every registered algorithm, 4 episodes x 2 seeds on stage static."""
-    root = tmp_path_factory.mktemp("tiny")
-    runs = {}
-    for algo in ("dqn", "ddpg", "td3", "mo-td3", "mo-ddpg", "envelope-dqn"):
-        cfg = api.build_config(algo, "static", episodes=4, seeds=[0, 1], settings=TINY)
-        runs[algo] = (cfg, api.train(cfg, root / algo, progress=False))
-    return runs
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ddpg", "td3", "mo-td3", "mo-ddpg", "envelope-dqn"])

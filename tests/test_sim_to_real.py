@@ -142,19 +142,19 @@ def test_envs_and_configs_take_the_options_and_refuse_bad_values(tmp_path):
             make_params("B", **kwargs)
 
 
-def test_eval_perturb_reports_the_suite_under_each_option(deploy_runs, tmp_path):
+def test_eval_perturb_reports_the_suite_under_each_option(tiny_runs, tmp_path):
     out = tmp_path / "perturb.json"
-    res = cli.invoke(app, ["eval", str(deploy_runs["td3"]), "--episodes", "4", "--perturb", "--json", str(out)])
+    res = cli.invoke(app, ["eval", str(tiny_runs["td3"][1]), "--episodes", "4", "--perturb", "--json", str(out)])
     assert res.exit_code == 0, res.output
     for name in ("as trained", "lidar_dropout=0.1", "scan_period=2", "action_delay=1", "all together"):
         assert name in res.output
     result = json.loads(out.read_text())
     assert [c["name"] for c in result["conditions"]][0] == "as trained"
-    plain = api.evaluate_run(deploy_runs["td3"], 4)
+    plain = api.evaluate_run(tiny_runs["td3"][1], 4)
     as_trained = result["conditions"][0]["summary"]
     assert as_trained["per_seed"]["success_rate"] == plain["per_seed"]["success_rate"]
     assert as_trained["per_seed"]["return"] == plain["per_seed"]["return"]
     together = result["conditions"][-1]["summary"]["suite"]
     assert (together["lidar_dropout"], together["scan_period"], together["action_delay"]) == (0.1, 2, 1)
-    bad = cli.invoke(app, ["eval", str(deploy_runs["mo-td3"]), "--perturb", "--weights-grid", "2"])
+    bad = cli.invoke(app, ["eval", str(tiny_runs["mo-td3"][1]), "--perturb", "--weights-grid", "2"])
     assert bad.exit_code == 2 and "--perturb" in bad.output

@@ -73,16 +73,13 @@ class PolicyNode:
         {"info": rospy.loginfo, "warn": rospy.logwarn, "error": rospy.logerr}[level](text)
 
     def on_scan(self, m):
-        self.core.on_scan(m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max,
-                          stamp_ns(m.header.stamp), self.now())
+        self.core.on_scan_msg(m, stamp_ns(m.header.stamp), self.now())
 
     def on_odom(self, m):
-        p, q = m.pose.pose.position, m.pose.pose.orientation
-        self.core.on_odom(p.x, p.y, q.x, q.y, q.z, q.w, stamp_ns(m.header.stamp), self.now())
+        self.core.on_odom_msg(m, stamp_ns(m.header.stamp), self.now())
 
     def on_goal(self, m):
-        self.core.on_goal(m.pose.position.x, m.pose.position.y, m.header.frame_id, stamp_ns(m.header.stamp),
-                          self.now())
+        self.core.on_goal_msg(m, stamp_ns(m.header.stamp), self.now())
 
     def publish(self, cmd, t_ns):
         msg = TwistStamped() if self.stamped else Twist()

@@ -532,6 +532,19 @@ class NodeCore:
         self.log("info", f"goal ({x:.2f}, {y:.2f}) in {frame}: episode {len(self.ctl.episodes) + 1}")
         self._try_lockstep()
 
+    # The message forms: LaserScan, Odometry and PoseStamped have the same fields in ROS 1 and
+    # ROS 2; only their stamps differ (the adapters give them in nanoseconds).
+
+    def on_scan_msg(self, m, stamp_ns: int, now: float):
+        self.on_scan(m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max, stamp_ns, now)
+
+    def on_odom_msg(self, m, stamp_ns: int, now: float):
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        self.on_odom(p.x, p.y, q.x, q.y, q.z, q.w, stamp_ns, now)
+
+    def on_goal_msg(self, m, stamp_ns: int, now: float):
+        self.on_goal(m.pose.position.x, m.pose.position.y, m.header.frame_id, stamp_ns, now)
+
     @_guarded
     def on_estop(self, on: bool):
         self.ctl.estop = bool(on)
