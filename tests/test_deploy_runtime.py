@@ -359,3 +359,27 @@ def test_callback_errors_stop_the_robot(tmp_path):
     assert logs[-1][0] == "error" and "on_scan failed" in logs[-1][1]
     node.on_odom(0.0, 0.0, None, 0.0, 0.0, 1.0, 1, 0.0)  # a None quaternion component
     assert sent[-1][0].reason == "error" and len(sent) == 2
+
+
+def test_a_goal_in_another_frame_is_refused_and_logged_and_nothing_drives(tmp_path):
+    node, sent, logs = _node(tmp_path)
+    node.on_goal(*GOAL, "map", 1_000_000_000, 0.0)
+    assert logs[-1][0] == "error" and "'map'" in logs[-1][1] and "'odom'" in logs[-1][1]
+    _pair(node, 2_000_000_000)
+    assert sent == []  # no goal accepted: lockstep answers nothing yet
+    timer = rt.NodeCore(node.ctl, lockstep=False, publish=lambda cmd, stamp: sent.append(cmd), log=lambda *a: None)
+    timer.on_timer(0.0)
+    assert (sent[-1].v, sent[-1].omega, sent[-1].reason) == (0.0, 0.0, "no_goal")
+
+
+def test_message_forms_read_ros_fields(tmp_path):
+    from types import SimpleNamespace as NS
+
+    node, sent, _ = _node(tmp_path)
+    goal = NS(header=NS(frame_id="odom"), pose=NS(position=NS(x=GOAL[0], y=GOAL[1])))
+    node.on_goal_msg(goal, 1_000_000_000, 0.0)
+    scan = NS(ranges=CLEAR, angle_min=0.0, angle_increment=STEP40, range_min=0.12, range_max=3.5)
+    odom = NS(pose=NS(pose=NS(position=NS(x=0.0, y=0.0), orientation=NS(x=0.0, y=0.0, z=0.0, w=1.0))))
+    node.on_scan_msg(scan, 2_000_000_000, 0.0)
+    node.on_odom_msg(odom, 2_000_000_000, 0.0)
+    assert len(sent) == 1 and sent[0][0].reason is None and node.ctl.goal == GOAL
