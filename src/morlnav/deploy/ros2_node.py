@@ -27,6 +27,7 @@ import morlnav_runtime as rt  # noqa: E402
 import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import ParameterDescriptor  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import LaserScan  # noqa: E402
@@ -47,7 +48,10 @@ class PolicyNode:
 
     def __init__(self, node):
         self.node = node
-        self.p = {name: node.declare_parameter(name, default).value for name, (default, _) in rt.PARAMETERS.items()}
+        # Dynamic typing: "-p margin:=0" (an integer) or "-p preference:=[1, 0, 0, 0]" is read, not refused.
+        self.p = {name: node.declare_parameter(name, default, ParameterDescriptor(description=text,
+                                                                                   dynamic_typing=True)).value
+                  for name, (default, text) in rt.PARAMETERS.items()}
         controller = rt.controller_from_parameters(self.p, HERE)
         self.core = rt.NodeCore(controller, lockstep=self.p["lockstep"], publish=self.publish, log=self.log)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
