@@ -376,10 +376,14 @@ def test_message_forms_read_ros_fields(tmp_path):
     from types import SimpleNamespace as NS
 
     node, sent, _ = _node(tmp_path)
-    goal = NS(header=NS(frame_id="odom"), pose=NS(position=NS(x=GOAL[0], y=GOAL[1])))
-    node.on_goal_msg(goal, 1_000_000_000, 0.0)
-    scan = NS(ranges=CLEAR, angle_min=0.0, angle_increment=STEP40, range_min=0.12, range_max=3.5)
-    odom = NS(pose=NS(pose=NS(position=NS(x=0.0, y=0.0), orientation=NS(x=0.0, y=0.0, z=0.0, w=1.0))))
-    node.on_scan_msg(scan, 2_000_000_000, 0.0)
-    node.on_odom_msg(odom, 2_000_000_000, 0.0)
+    node.now, node.stamp_ns = (lambda: 0.0), (lambda stamp: stamp.ns)  # what the adapters give
+    goal = NS(header=NS(frame_id="odom", stamp=NS(ns=1_000_000_000)), pose=NS(position=NS(x=GOAL[0], y=GOAL[1])))
+    node.on_goal_msg(goal)
+    stamp = NS(ns=2_000_000_000)
+    scan = NS(header=NS(stamp=stamp), ranges=CLEAR, angle_min=0.0, angle_increment=STEP40, range_min=0.12,
+              range_max=3.5)
+    odom = NS(header=NS(stamp=stamp),
+              pose=NS(pose=NS(position=NS(x=0.0, y=0.0), orientation=NS(x=0.0, y=0.0, z=0.0, w=1.0))))
+    node.on_scan_msg(scan)
+    node.on_odom_msg(odom)
     assert len(sent) == 1 and sent[0][0].reason is None and node.ctl.goal == GOAL

@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 from morlnav.cli.main import app
 from morlnav.deploy.export import export_policy
 from morlnav.deploy.graph import GraphError, check_ros, run_episodes
-from morlnav.deploy.simrobot import SuiteWorld
+from morlnav.deploy.simrobot import SuiteWorld, play_suite
 from morlnav.evaluate.suite import run_suite
 from morlnav.runs import env_params, load_policy
 from morlnav.sim.outcomes import OUTCOME_NAMES
@@ -46,23 +46,14 @@ def domain_id(offset: int) -> int:
 
 
 def jax_trajectories(run, episodes: int):
-    """The run's JAX policy (seed 0) in the suite's world, stepped as the simulated robot steps it."""
+    """The run's JAX policy (seed 0) in the suite's world, stepped as the simulated robot
+    steps it; and ``run_suite``'s outcomes of the same episodes."""
     cfg, agent, params = load_policy(run)
     one = jax.tree.map(lambda x: x[0], params)
     act = jax.jit(agent.greedy)
-    world = SuiteWorld(env_params(cfg), episodes)
-    out = []
-    for e in range(episodes):
-        obs = world.reset(e)
-        traj = [world.pose[:2]]
-        for _ in range(world.params.timeout_steps):
-            obs, end, _ = world.step(np.asarray(act(one, obs)))
-            traj.append(world.pose[:2])
-            if end is not None:
-                break
-        out.append(np.asarray(traj))
+    played = play_suite(SuiteWorld(env_params(cfg), episodes), lambda obs: np.asarray(act(one, obs)), episodes)
     outcomes = run_suite(env_params(cfg), agent.greedy, jax.tree.map(lambda x: x[:1], params), episodes)["outcome"][0]
-    return out, [OUTCOME_NAMES[int(c)] for c in outcomes]
+    return [np.asarray(p["trajectory"]) for p in played], [OUTCOME_NAMES[int(c)] for c in outcomes]
 
 
 def check_lockstep(result, run, episodes=3):

@@ -460,11 +460,6 @@ def export(
     from morlnav.deploy.export import export_policy
 
     w = parse_weights(weights) if weights is not None else None
-    if onnx:
-        import importlib.util
-
-        if importlib.util.find_spec("onnx") is None:
-            _fail("--onnx needs the onnx package: pip install -e '.[deploy]'")
     folder = export_policy(run_dir, out, seed_index=seed_index, weights=w, onnx=onnx)
     console = _console()
     for name in sorted(p.name for p in folder.iterdir() if p.is_file()):

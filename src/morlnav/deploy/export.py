@@ -30,7 +30,7 @@ from morlnav.sim.rewards import OBJECTIVES
 
 FORMAT = 1
 RUNTIME = "morlnav_runtime.py"
-NODES = {"ros2_node.py": "ros2_node.py", "ros1_node.py": "ros1_node.py"}
+NODES = ("ros2_node.py", "ros1_node.py")
 FILES = ("policy.npz", "policy.json", RUNTIME, *NODES, "policy.onnx")
 
 
@@ -106,6 +106,13 @@ def export_policy(run_dir: str | Path, out: str | Path, *, seed_index: int = 0, 
     Returns ``out``."""
     run_dir, out = Path(run_dir), Path(out)
     _check_out(out)
+    if onnx:
+        from morlnav.deploy.onnx_export import require_onnx
+
+        try:
+            require_onnx()  # before anything is written
+        except ImportError as exc:
+            raise ExportError(str(exc)) from exc
     try:
         cfg, agent, policy_params = load_policy(run_dir)
     except (CheckpointError, ConfigError, FileNotFoundError) as exc:

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from morlnav.deploy import runtime
-from morlnav.deploy.simrobot import QUIRKS, SuiteWorld, world_params
+from morlnav.deploy.simrobot import QUIRKS, SuiteWorld, play_suite, world_params
 
 TRAJECTORY_TOLERANCE = 1e-4  # m
 DEBIAN_DIST = Path("/usr/lib/python3/dist-packages")
@@ -117,22 +117,9 @@ def _param_args(ros: int, params: dict) -> list[str]:
 def reference_episodes(policy_dir: str | Path, params, episodes: int, *, suite_seed: int | None = None,
                        preference=None) -> list[dict]:
     """The suite's first ``episodes`` episodes played in-process by the exported policy
-    (the same world stepping as the simulated robot, no ROS): outcome, steps, trajectory."""
+    (:func:`~morlnav.deploy.simrobot.play_suite`): outcome, steps, trajectory."""
     policy = runtime.load(str(policy_dir))
-    world = SuiteWorld(params, episodes, suite_seed)
-    out = []
-    for e in range(episodes):
-        obs = world.reset(e)
-        traj, outcome, steps = [list(world.pose[:2])], "TIMEOUT", 0
-        for _ in range(params.timeout_steps):
-            obs, end, _ = world.step(policy.act(obs, preference))
-            steps += 1
-            traj.append(list(world.pose[:2]))
-            if end is not None:
-                outcome = end
-                break
-        out.append({"episode": e, "outcome": outcome, "steps": steps, "trajectory": traj})
-    return out
+    return play_suite(SuiteWorld(params, episodes, suite_seed), lambda obs: policy.act(obs, preference), episodes)
 
 
 def compare(ros_episodes: list[dict], reference: list[dict]) -> dict:

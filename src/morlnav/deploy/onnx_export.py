@@ -16,13 +16,20 @@ import numpy as np
 OPSET = 17
 
 
-def build_model(meta: dict, layers: list[dict]):
-    """The ONNX model of a policy (``meta``: its ``policy.json``; ``layers``: ``[{"w", "b"}]``)."""
+def require_onnx():
+    """The ``onnx`` module, or an error naming the extra that installs it."""
     try:
         import onnx
-        from onnx import TensorProto, helper, numpy_helper
     except ImportError as exc:
         raise ImportError("--onnx needs the onnx package: pip install -e '.[deploy]'") from exc
+    return onnx
+
+
+def build_model(meta: dict, layers: list[dict]):
+    """The ONNX model of a policy (``meta``: its ``policy.json``; ``layers``: ``[{"w", "b"}]``)."""
+    onnx = require_onnx()
+    from onnx import TensorProto, helper, numpy_helper
+
     nodes, inits = [], []
 
     def const(name, value):

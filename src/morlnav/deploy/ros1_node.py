@@ -43,13 +43,14 @@ class PolicyNode:
         self.lock = threading.Lock()
         self.p = {name: rospy.get_param("~" + name, default) for name, (default, _) in rt.PARAMETERS.items()}
         controller = rt.controller_from_parameters(self.p, HERE)
-        self.core = rt.NodeCore(controller, lockstep=self.p["lockstep"], publish=self.publish, log=self.log)
+        self.core = rt.NodeCore(controller, lockstep=self.p["lockstep"], publish=self.publish, log=self.log,
+                                now=self.now, stamp_ns=stamp_ns)
         self.stamped = bool(self.p["twist_stamped"])
         self.pub = rospy.Publisher("cmd_vel", TwistStamped if self.stamped else Twist, queue_size=10,
                                    tcp_nodelay=True)
-        rospy.Subscriber("scan", LaserScan, self.locked(self.on_scan), queue_size=5, tcp_nodelay=True)
-        rospy.Subscriber("odom", Odometry, self.locked(self.on_odom), queue_size=10, tcp_nodelay=True)
-        rospy.Subscriber("goal_pose", PoseStamped, self.locked(self.on_goal), queue_size=10)
+        rospy.Subscriber("scan", LaserScan, self.locked(self.core.on_scan_msg), queue_size=5, tcp_nodelay=True)
+        rospy.Subscriber("odom", Odometry, self.locked(self.core.on_odom_msg), queue_size=10, tcp_nodelay=True)
+        rospy.Subscriber("goal_pose", PoseStamped, self.locked(self.core.on_goal_msg), queue_size=10)
         rospy.Subscriber("estop", Bool, self.locked(lambda m: self.core.on_estop(m.data)), queue_size=10)
         if not self.p["lockstep"]:
             rospy.Timer(rospy.Duration(1.0 / float(self.p["control_rate"])),
@@ -71,15 +72,6 @@ class PolicyNode:
     @staticmethod
     def log(level: str, text: str):
         {"info": rospy.loginfo, "warn": rospy.logwarn, "error": rospy.logerr}[level](text)
-
-    def on_scan(self, m):
-        self.core.on_scan_msg(m, stamp_ns(m.header.stamp), self.now())
-
-    def on_odom(self, m):
-        self.core.on_odom_msg(m, stamp_ns(m.header.stamp), self.now())
-
-    def on_goal(self, m):
-        self.core.on_goal_msg(m, stamp_ns(m.header.stamp), self.now())
 
     def publish(self, cmd, t_ns):
         msg = TwistStamped() if self.stamped else Twist()

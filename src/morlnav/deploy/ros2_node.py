@@ -53,13 +53,14 @@ class PolicyNode:
                                                                                    dynamic_typing=True)).value
                   for name, (default, text) in rt.PARAMETERS.items()}
         controller = rt.controller_from_parameters(self.p, HERE)
-        self.core = rt.NodeCore(controller, lockstep=self.p["lockstep"], publish=self.publish, log=self.log)
+        self.core = rt.NodeCore(controller, lockstep=self.p["lockstep"], publish=self.publish, log=self.log,
+                                now=self.now, stamp_ns=stamp_ns)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.stamped = bool(self.p["twist_stamped"])
         self.pub = node.create_publisher(TwistStamped if self.stamped else Twist, "cmd_vel", reliable)
-        node.create_subscription(LaserScan, "scan", self.on_scan, qos_profile_sensor_data)
-        node.create_subscription(Odometry, "odom", self.on_odom, reliable)
-        node.create_subscription(PoseStamped, "goal_pose", self.on_goal, reliable)
+        node.create_subscription(LaserScan, "scan", self.core.on_scan_msg, qos_profile_sensor_data)
+        node.create_subscription(Odometry, "odom", self.core.on_odom_msg, reliable)
+        node.create_subscription(PoseStamped, "goal_pose", self.core.on_goal_msg, reliable)
         node.create_subscription(Bool, "estop", lambda m: self.core.on_estop(m.data), reliable)
         if not self.p["lockstep"]:
             node.create_timer(1.0 / float(self.p["control_rate"]), lambda: self.core.on_timer(self.now()))
@@ -78,15 +79,6 @@ class PolicyNode:
             logger.warning(text)
         else:
             logger.info(text)
-
-    def on_scan(self, m):
-        self.core.on_scan_msg(m, stamp_ns(m.header.stamp), self.now())
-
-    def on_odom(self, m):
-        self.core.on_odom_msg(m, stamp_ns(m.header.stamp), self.now())
-
-    def on_goal(self, m):
-        self.core.on_goal_msg(m, stamp_ns(m.header.stamp), self.now())
 
     def publish(self, cmd, t_ns):
         msg = TwistStamped() if self.stamped else Twist()

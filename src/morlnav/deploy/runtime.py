@@ -500,8 +500,10 @@ class NodeCore:
     ``lockstep`` the stamps are the clock, and each (scan, odom) pair of equal stamps gets
     one command stamped alike (a pair asked again gets the same command again)."""
 
-    def __init__(self, controller: Controller, *, lockstep: bool, publish, log):
+    def __init__(self, controller: Controller, *, lockstep: bool, publish, log, now=None, stamp_ns=None):
         self.ctl, self.lockstep, self.publish, self.log = controller, bool(lockstep), publish, log
+        # For the message forms: the node's clock (seconds) and a header stamp in nanoseconds.
+        self.now, self.stamp_ns = now, stamp_ns
         self.scan_ns = self.odom_ns = self.goal_ns = self.acted_ns = None
         self.last = Command(0.0, 0.0, "start")
         self.reason = None
@@ -532,18 +534,23 @@ class NodeCore:
         self.log("info", f"goal ({x:.2f}, {y:.2f}) in {frame}: episode {len(self.ctl.episodes) + 1}")
         self._try_lockstep()
 
-    # The message forms: LaserScan, Odometry and PoseStamped have the same fields in ROS 1 and
-    # ROS 2; only their stamps differ (the adapters give them in nanoseconds).
+    # The message forms, the subscriptions' callbacks: LaserScan, Odometry and PoseStamped have
+    # the same fields in ROS 1 and ROS 2; only their stamps differ (``stamp_ns`` reads them).
 
-    def on_scan_msg(self, m, stamp_ns: int, now: float):
-        self.on_scan(m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max, stamp_ns, now)
+    @_guarded
+    def on_scan_msg(self, m):
+        self.on_scan(m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max,
+                     self.stamp_ns(m.header.stamp), self.now())
 
-    def on_odom_msg(self, m, stamp_ns: int, now: float):
+    @_guarded
+    def on_odom_msg(self, m):
         p, q = m.pose.pose.position, m.pose.pose.orientation
-        self.on_odom(p.x, p.y, q.x, q.y, q.z, q.w, stamp_ns, now)
+        self.on_odom(p.x, p.y, q.x, q.y, q.z, q.w, self.stamp_ns(m.header.stamp), self.now())
 
-    def on_goal_msg(self, m, stamp_ns: int, now: float):
-        self.on_goal(m.pose.position.x, m.pose.position.y, m.header.frame_id, stamp_ns, now)
+    @_guarded
+    def on_goal_msg(self, m):
+        self.on_goal(m.pose.position.x, m.pose.position.y, m.header.frame_id, self.stamp_ns(m.header.stamp),
+                     self.now())
 
     @_guarded
     def on_estop(self, on: bool):

@@ -105,7 +105,7 @@ class SuiteWorld:
         import jax
         import jax.numpy as jnp
 
-        from morlnav.sim import geometry as geo
+        from morlnav.sim import core
 
         p = self.params
         if n not in self._rays:
@@ -113,9 +113,7 @@ class SuiteWorld:
 
             def cast(pos, heading, movers):
                 a = heading + jnp.asarray(angles, jnp.float32)
-                dirs = jnp.stack([jnp.cos(a), jnp.sin(a)], -1)
-                d = jnp.minimum(geo.ray_arena(pos, dirs, p.arena_half_width), geo.ray_boxes(pos, dirs, p.boxes))
-                return jnp.minimum(d, geo.ray_circles(pos, dirs, movers, p.mover_radius))
+                return core.ray_distances(p, pos, jnp.stack([jnp.cos(a), jnp.sin(a)], -1), movers)
 
             self._rays[n] = jax.jit(cast)
         r = np.asarray(self._rays[n](self.state.pos, self.state.heading, self._movers(self.state)), np.float64)
@@ -125,6 +123,25 @@ class SuiteWorld:
         if n % p.n_beams == 0:
             r[:: n // p.n_beams] = np.asarray(self.obs[: p.n_beams], np.float64) * p.lidar_max
         return r.astype(np.float32)
+
+
+def play_suite(world: SuiteWorld, act, episodes: int) -> list[dict]:
+    """The suite's first ``episodes`` episodes played in-process by ``act(obs) -> normalised
+    action`` (the same stepping as the simulated robot, no ROS): ``[{"episode", "outcome",
+    "steps", "trajectory"}]``, the trajectory the positions at the start and after each step."""
+    out = []
+    for e in range(episodes):
+        obs = world.reset(e)
+        traj, outcome, steps = [list(world.pose[:2])], "TIMEOUT", 0
+        for _ in range(world.params.timeout_steps):
+            obs, end, _ = world.step(act(obs))
+            steps += 1
+            traj.append(list(world.pose[:2]))
+            if end is not None:
+                outcome = end
+                break
+        out.append({"episode": e, "outcome": outcome, "steps": steps, "trajectory": traj})
+    return out
 
 
 def action_of(v: float, omega: float, params) -> np.ndarray:

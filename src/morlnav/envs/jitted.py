@@ -46,8 +46,8 @@ def key_size() -> int:
 
 
 def _option_sizes(params: EnvParams) -> tuple[int, int]:
-    scan, pending = jax.eval_shape(lambda: core.option_state(params))
-    return int(np.prod(scan.shape)), int(np.prod(pending.shape))
+    scan, pending = core.option_shapes(params)
+    return int(np.prod(scan)), int(np.prod(pending))
 
 
 def state_size(params: EnvParams) -> int:

@@ -90,6 +90,13 @@ def beam_angles(params: EnvParams):
     return jnp.arange(params.n_beams, dtype=jnp.float32) * (2.0 * jnp.pi / params.n_beams)
 
 
+def ray_distances(params: EnvParams, pos, dirs, movers):
+    """Distance from ``pos`` along each unit direction ``dirs`` ``(N, 2)`` to the first wall,
+    box or mover (no clipping, no noise)."""
+    dist = jnp.minimum(geo.ray_arena(pos, dirs, params.arena_half_width), geo.ray_boxes(pos, dirs, params.boxes))
+    return jnp.minimum(dist, geo.ray_circles(pos, dirs, movers, params.mover_radius))
+
+
 def lidar_ranges(key, params: EnvParams, pos, heading, movers):
     """The 40 LiDAR ranges (m): true distance, clipped to [min, max], plus Gaussian noise."""
     # Rotate the fixed beam directions by the heading: 2 trig calls instead of 80.
@@ -97,10 +104,7 @@ def lidar_ranges(key, params: EnvParams, pos, heading, movers):
     c, s = jnp.cos(heading), jnp.sin(heading)
     bc, bs = jnp.cos(base), jnp.sin(base)  # constants under jit
     dirs = jnp.stack([c * bc - s * bs, s * bc + c * bs], axis=-1)
-    dist = jnp.minimum(geo.ray_arena(pos, dirs, params.arena_half_width),
-                       geo.ray_boxes(pos, dirs, params.boxes))
-    dist = jnp.minimum(dist, geo.ray_circles(pos, dirs, movers, params.mover_radius))
-    dist = jnp.clip(dist, params.lidar_min, params.lidar_max)
+    dist = jnp.clip(ray_distances(params, pos, dirs, movers), params.lidar_min, params.lidar_max)
     if params.lidar_noise > 0:
         noise = params.lidar_noise * _normal16(key, dist.shape[0])
         dist = jnp.clip(dist + noise, params.lidar_min, params.lidar_max)
@@ -185,11 +189,18 @@ def observation(key, params: EnvParams, state: EnvState, movers=None):
     return observe(key, params, state, movers)[0]
 
 
+def option_shapes(params: EnvParams) -> tuple[tuple[int], tuple[int, int]]:
+    """The shapes of ``EnvState.scan`` and ``EnvState.pending``: zero-sized when the option
+    is off."""
+    return (params.n_beams if params.scan_period > 1 else 0,), (params.action_delay, 2)
+
+
 def option_state(params: EnvParams):
     """``(scan, pending)`` of a fresh episode: no held scan yet, and ``action_delay`` rest
     commands queued (the robot starts at rest)."""
-    scan = jnp.zeros((params.n_beams if params.scan_period > 1 else 0,), jnp.float32)
-    pending = jnp.tile(jnp.asarray(REST_ACTION, jnp.float32), (params.action_delay, 1))
+    scan_shape, pending_shape = option_shapes(params)
+    scan = jnp.zeros(scan_shape, jnp.float32)
+    pending = jnp.broadcast_to(jnp.asarray(REST_ACTION, jnp.float32), pending_shape)
     return scan, pending
 
 
