@@ -171,12 +171,7 @@ class NavEnv(gym.Env):
             self._key_bits = key_bits
         elif self._key_bits is None:
             self._key_bits = jitted.key_bits_from_seed(int(self.np_random.integers(2**31 - 1)))
-        if episode_bits is not None:
-            out = np.asarray(jitted.episode_reset_flat(self.params, episode_bits))
-        else:
-            out = np.asarray(jitted.reset_flat(self.params, self._key_bits))
-            if options:
-                out = self._reset_with_options(out, options)
+        out = self._reset_output(episode_bits, options)
         self._noise_bits = None
         obs, _, _, _, info = self._unpack(out, episode=episode_bits is not None)
         self._trail = [(float(self._flat_state[0]), float(self._flat_state[1]))]
@@ -188,13 +183,9 @@ class NavEnv(gym.Env):
         if self._flat_state is None:
             raise RuntimeError("call reset() before step()")
         a = to_normalised_action(action, self.discrete)
-        if self._noise_bits is not None:  # an episode_key episode
-            packed = np.concatenate([self._noise_bits, self._flat_state, a])
-            out = np.asarray(jitted.episode_step_packed(self.params, packed))
-        else:
-            packed = np.concatenate([self._key_bits, self._flat_state, a])
-            out = np.asarray(jitted.step_packed(self.params, packed))
-        obs, reward, terminated, truncated, info = self._unpack(out, episode=self._noise_bits is not None)
+        episode = self._noise_bits is not None  # an episode_key episode
+        out = self._step_output(a, episode)
+        obs, reward, terminated, truncated, info = self._unpack(out, episode=episode)
         if self.render_mode is not None:
             self._trail.append((float(self._flat_state[0]), float(self._flat_state[1])))
             if self.render_mode == "human":
@@ -262,7 +253,27 @@ class NavEnv(gym.Env):
                              f"(a row of morlnav.evaluate.suite.suite_keys); got {brief}")
         return jitted.key_bits_from_data(data)
 
-    def _reset_with_options(self, out, options):
+    def _reset_output(self, episode_bits, options) -> np.ndarray:
+        """The flat output of a reset (``morlnav.envs.jitted``'s layout): the episode of
+        ``episode_bits``, or the chain's next one, placed by ``options``."""
+        if episode_bits is not None:
+            return np.asarray(jitted.episode_reset_flat(self.params, episode_bits))
+        out = np.asarray(jitted.reset_flat(self.params, self._key_bits))
+        if options:
+            flat = self._options_state(out, options)
+            out = np.asarray(jitted.observe_flat(self.params, out[self._layout.key], flat))
+        return out
+
+    def _step_output(self, a: np.ndarray, episode: bool) -> np.ndarray:
+        """The flat output of a step by the normalised action ``a``."""
+        if episode:
+            packed = np.concatenate([self._noise_bits, self._flat_state, a])
+            return np.asarray(jitted.episode_step_packed(self.params, packed))
+        packed = np.concatenate([self._key_bits, self._flat_state, a])
+        return np.asarray(jitted.step_packed(self.params, packed))
+
+    def _options_state(self, out, options) -> np.ndarray:
+        """The flat state of a reset's ``out`` with the reset ``options`` applied (validated)."""
         allowed = {"start", "goal", "heading", "mover_phase", "episode_key"}
         unknown = sorted(set(options) - allowed)
         if unknown:
@@ -274,8 +285,7 @@ class NavEnv(gym.Env):
         phase = _finite_option(options, "mover_phase", s.mover_phase, (self.params.n_movers,),
                                f"one value per mover ({self.params.n_movers})")
         state = core.state_at(self.params, pos, float(heading), goal, mover_phase=phase)
-        flat = np.asarray(jitted.flatten_state(state))
-        return np.asarray(jitted.observe_flat(self.params, out[self._layout.key], flat))
+        return np.asarray(jitted.flatten_state(state))
 
     def _place_option(self, options, name, default):
         """A ``start`` or ``goal`` option: two finite numbers inside the arena, not inside a box."""

@@ -97,14 +97,19 @@ def ray_distances(params: EnvParams, pos, dirs, movers):
     return jnp.minimum(dist, geo.ray_circles(pos, dirs, movers, params.mover_radius))
 
 
-def lidar_ranges(key, params: EnvParams, pos, heading, movers):
-    """The 40 LiDAR ranges (m): true distance, clipped to [min, max], plus Gaussian noise."""
-    # Rotate the fixed beam directions by the heading: 2 trig calls instead of 80.
-    base = beam_angles(params)
-    c, s = jnp.cos(heading), jnp.sin(heading)
-    bc, bs = jnp.cos(base), jnp.sin(base)  # constants under jit
-    dirs = jnp.stack([c * bc - s * bs, s * bc + c * bs], axis=-1)
-    dist = jnp.clip(ray_distances(params, pos, dirs, movers), params.lidar_min, params.lidar_max)
+def lidar_ranges(key, params: EnvParams, pos, heading, movers, distances=None):
+    """The 40 LiDAR ranges (m): true distance, clipped to [min, max], plus Gaussian noise.
+
+    ``distances``: the true distances along the beams when another engine cast them (the
+    MuJoCo world, :mod:`morlnav.envs.mujoco_env`); else they are cast here."""
+    if distances is None:
+        # Rotate the fixed beam directions by the heading: 2 trig calls instead of 80.
+        base = beam_angles(params)
+        c, s = jnp.cos(heading), jnp.sin(heading)
+        bc, bs = jnp.cos(base), jnp.sin(base)  # constants under jit
+        dirs = jnp.stack([c * bc - s * bs, s * bc + c * bs], axis=-1)
+        distances = ray_distances(params, pos, dirs, movers)
+    dist = jnp.clip(distances, params.lidar_min, params.lidar_max)
     if params.lidar_noise > 0:
         noise = params.lidar_noise * _normal16(key, dist.shape[0])
         dist = jnp.clip(dist + noise, params.lidar_min, params.lidar_max)
@@ -125,13 +130,14 @@ def fill_invalid(ranges, valid, fill):
     return jnp.where(jnp.any(valid), jnp.where(valid, ranges, ranges[nearest]), jnp.full_like(ranges, fill))
 
 
-def sensed_ranges(key, params: EnvParams, state: EnvState, movers):
+def sensed_ranges(key, params: EnvParams, state: EnvState, movers, distances=None):
     """The normalised ranges the policy sees at ``state``: a fresh scan (noise, then dropout
     filled as the robot's runtime fills it), or, with ``scan_period = k > 1``, the scan of
-    the last step count that is a multiple of ``k`` (``state.scan``)."""
+    the last step count that is a multiple of ``k`` (``state.scan``). ``distances``: as
+    :func:`lidar_ranges`."""
     if params.lidar_dropout > 0:
         key, k_drop = jax.random.split(key)
-    ranges = lidar_ranges(key, params, state.pos, state.heading, movers)
+    ranges = lidar_ranges(key, params, state.pos, state.heading, movers, distances)
     if params.lidar_dropout > 0:
         valid = jax.random.uniform(k_drop, ranges.shape) >= params.lidar_dropout
         ranges = fill_invalid(ranges, valid, params.lidar_max)
@@ -165,13 +171,13 @@ def goal_polar(pos, heading, goal):
     return dist, angle
 
 
-def observe(key, params: EnvParams, state: EnvState, movers=None):
+def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None):
     """``(obs, state)``: the 44-value float32 observation of ``state`` and the state with the
     scan it holds updated (``movers``: their positions at ``state.time`` when the caller has
-    them already)."""
+    them already; ``distances``: the beams' true distances, as :func:`lidar_ranges`)."""
     if movers is None:
         movers = mover_positions(params, state.mover_phase, state.time)
-    scan = sensed_ranges(key, params, state, movers)
+    scan = sensed_ranges(key, params, state, movers, distances)
     if params.scan_period > 1:
         state = state._replace(scan=scan)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
@@ -263,6 +269,14 @@ def _sample_start_goal(key, params: EnvParams, movers):
 
 def reset(key, params: EnvParams):
     """A new episode: random start, goal, heading and mover phases. Returns (obs, state)."""
+    state, movers, k_obs = reset_state(key, params)
+    return observe(k_obs, params, state, movers)
+
+
+def reset_state(key, params: EnvParams):
+    """``(state, movers, obs_key)`` of :func:`reset` before its observation: the episode's
+    start, goal, heading and mover phases, the movers' positions, and the key of the first
+    observation's noise (another engine casts the first scan with it)."""
     k_phase, k_pose, k_head, k_obs = jax.random.split(key, 4)
     if params.random_mover_phase and params.n_movers > 0:
         phase = jax.random.uniform(k_phase, (params.n_movers,)) * params.mover_period
@@ -284,8 +298,7 @@ def reset(key, params: EnvParams):
         scan=scan,
         pending=pending,
     )
-    obs, state = observe(k_obs, params, state, movers)
-    return obs, state
+    return state, movers, k_obs
 
 
 def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.0, steps=0,
@@ -313,43 +326,74 @@ def state_at(params: EnvParams, pos, heading, goal, *, mover_phase=None, time=0.
 # ----------------------------------------------------------------------------- step
 
 
-def step(key, state: EnvState, action, params: EnvParams):
-    """Advance one control step. Returns (obs, state, reward, terminated, truncated, info).
-
-    With ``action_delay = d > 0`` the robot moves by the command of ``d`` steps ago (the
-    rest command in an episode's first ``d`` steps); the observation's previous action is
-    always the newest command."""
+def command(params: EnvParams, state: EnvState, action):
+    """``(a, v, omega, pending)``: the clipped normalised command ``a``, the velocity the robot
+    moves by in this step, and the queue of commands not yet in effect after it. With
+    ``action_delay = d > 0`` the robot moves by the command of ``d`` steps ago (the rest
+    command in an episode's first ``d`` steps)."""
     a, v, omega = action_to_velocity(params, action)
     pending = state.pending
     if params.action_delay > 0:
         _, v, omega = action_to_velocity(params, pending[0])
         pending = jnp.concatenate([pending[1:], a[None]], axis=0)
+    return a, v, omega, pending
 
-    # Poses and clearances at n_substeps points along the arc; stop at the first collision.
+
+class StopPoint(NamedTuple):
+    """Where a step ends: the first of its candidate poses that collides, else the last."""
+
+    pos: jax.Array  # (2,)
+    heading: jax.Array  # ()
+    h: jax.Array  # () seconds into the step
+    c_static: jax.Array  # () clearance to walls and boxes there
+    c_mover: jax.Array  # () clearance to movers there
+    movers: jax.Array  # (M, 2) mover centres then
+    index: jax.Array  # () int32, among the candidates
+
+
+def stop_point(params: EnvParams, state: EnvState, positions, headings, hs) -> StopPoint:
+    """The :class:`StopPoint` among the poses ``positions`` ``(K, 2)``, ``headings`` ``(K,)``
+    reached ``hs`` ``(K,)`` seconds into the step (increasing; the last is the step's end)."""
+    def clearances(p, h):
+        movers = mover_positions(params, state.mover_phase, state.time + h)
+        return static_clearance(params, p), mover_clearance(params, p, movers), movers
+
+    if hs.shape[0] == 1:
+        cs, cm, movers = clearances(positions[0], hs[0])
+        return StopPoint(positions[0], headings[0], hs[0], cs, cm, movers, jnp.int32(0))
+    cs, cm, ms = jax.vmap(clearances)(positions, hs)
+    hit = jnp.minimum(cs, cm) < params.collision_threshold
+    i = jnp.where(jnp.any(hit), jnp.argmax(hit), hs.shape[0] - 1).astype(jnp.int32)
+    return StopPoint(positions[i], headings[i], hs[i], cs[i], cm[i], ms[i], i)
+
+
+def step(key, state: EnvState, action, params: EnvParams):
+    """Advance one control step. Returns (obs, state, reward, terminated, truncated, info).
+
+    The command is :func:`command`'s (with ``action_delay`` the robot moves by an older
+    one); the observation's previous action is always the newest command."""
+    a, v, omega, pending = command(params, state, action)
+    # Poses at n_substeps points along the arc; stop at the first collision.
     n = params.n_substeps
     hs = params.dt * jnp.arange(1, n + 1, dtype=jnp.float32) / n
+    positions, headings = jax.vmap(lambda h: unicycle(state.pos, state.heading, v, omega, h))(hs)
+    stop = stop_point(params, state, positions, headings, hs)
+    return conclude(key, params, state, a, v, omega, pending, stop)
 
-    def at(h):
-        p, th = unicycle(state.pos, state.heading, v, omega, h)
-        movers = mover_positions(params, state.mover_phase, state.time + h)
-        return p, th, static_clearance(params, p), mover_clearance(params, p, movers), movers
 
-    if n == 1:
-        pos, heading, c_static, c_mover, movers = at(hs[0])
-        h_stop = hs[0]
-    else:
-        ps, ths, cs, cm, ms = jax.vmap(at)(hs)
-        hit = jnp.minimum(cs, cm) < params.collision_threshold
-        i = jnp.where(jnp.any(hit), jnp.argmax(hit), n - 1)
-        pos, heading, c_static, c_mover, movers, h_stop = ps[i], ths[i], cs[i], cm[i], ms[i], hs[i]
-
-    clearance = jnp.minimum(c_static, c_mover)
+def conclude(key, params: EnvParams, state: EnvState, a, v, omega, pending, stop: StopPoint, distances=None):
+    """The rest of a step once the robot is at ``stop``: outcome, rewards, the next state and
+    its observation (``distances``: the beams' true distances from another engine, as
+    :func:`lidar_ranges`). Returns what :func:`step` returns. The kinematic world and the
+    MuJoCo world (:mod:`morlnav.envs.mujoco_env`) share it, so they score alike."""
+    pos, heading, movers = stop.pos, stop.heading, stop.movers
+    clearance = jnp.minimum(stop.c_static, stop.c_mover)
     dist, angle = goal_polar(pos, heading, state.goal)
     steps = state.steps + 1
     collided = clearance < params.collision_threshold
     outcome = jnp.where(
         dist < params.goal_threshold, SUCCESS,
-        jnp.where(collided, jnp.where(c_static <= c_mover, COLLISION_WALL, COLLISION_OBSTACLE),
+        jnp.where(collided, jnp.where(stop.c_static <= stop.c_mover, COLLISION_WALL, COLLISION_OBSTACLE),
                   jnp.where(steps >= params.timeout_steps, TIMEOUT, NONE)),
     ).astype(jnp.int32)
 
@@ -358,9 +402,9 @@ def step(key, state: EnvState, action, params: EnvParams):
     components = reward_vector(terms).astype(jnp.float32)
     reward = scalar_reward(components)
 
-    new_state = state._replace(pos=pos, heading=heading, time=state.time + h_stop, steps=steps,
+    new_state = state._replace(pos=pos, heading=heading, time=state.time + stop.h, steps=steps,
                                prev_action=a, pending=pending)
-    obs, new_state = observe(key, params, new_state, movers)
+    obs, new_state = observe(key, params, new_state, movers, distances)
     terminated = (outcome == SUCCESS) | (outcome == COLLISION_WALL) | (outcome == COLLISION_OBSTACLE)
     truncated = outcome == TIMEOUT
     info = {
