@@ -451,3 +451,55 @@ def test_make_params_timeout_steps():
 def test_make_params_accepts_numpy_scalars():
     p = make_params("empty", dt=np.float32(0.1), timeout=np.int64(10), lidar_noise=np.float32(0.0))
     assert p.timeout_steps == 100
+
+
+# ----------------------------------------------------------------------------- geometry no engine can hold
+
+
+def _geometry_stage(tmp_path, boxes, movers=()):
+    path = tmp_path / "overlap.yaml"
+    path.write_text(yaml.safe_dump({"name": "overlap", "static_boxes": boxes, "movers": list(movers)}))
+    return path
+
+
+def test_overlapping_static_boxes_are_refused_touching_ones_load(tmp_path):
+    touching = [{"center": [0.0, 0.0], "half_size": [0.3, 0.3]}, {"center": [0.6, 0.0], "half_size": [0.3, 0.3]}]
+    assert len(load_stage(_geometry_stage(tmp_path, touching)).static_boxes) == 2
+    overlapping = [touching[0], {"center": [0.59, 0.1], "half_size": [0.3, 0.3]}]
+    path = _geometry_stage(tmp_path, overlapping)
+    with pytest.raises(StageError, match=r"overlap\.yaml: field 'static_boxes\[1\]' overlaps static_boxes\[0\]"):
+        load_stage(path)
+
+
+def test_a_mover_loop_through_a_box_is_refused(tmp_path):
+    box = {"center": [0.0, 0.0], "half_size": [0.2, 0.2]}
+    past = {"radius": 0.15, "period": 20.0, "keyframes": [[0.0, -1.5, 0.36], [10.0, 1.5, 0.36]]}
+    assert load_stage(_geometry_stage(tmp_path, [box], [past])).movers  # 1 mm clear of the box
+    through = dict(past, keyframes=[[0.0, -1.5, 0.34], [10.0, 1.5, 0.34]])
+    with pytest.raises(StageError, match=r"field 'movers\[0\]\.keyframes\[0\]' moves the mover \(radius 0\.15 m\) "
+                                         r"through static_boxes\[0\]"):
+        load_stage(_geometry_stage(tmp_path, [box], [through]))
+    # the loop's way back (keyframes[1] -> the first keyframe, added by the loader) counts too
+    back = dict(past, keyframes=[[0.0, -1.5, 0.5], [5.0, 1.5, 0.5], [10.0, 1.5, -0.5]])
+    with pytest.raises(StageError, match=r"movers\[0\]\.keyframes\[2\]' moves the mover"):
+        load_stage(_geometry_stage(tmp_path, [box], [back]))
+
+
+def test_stage_b_loops_left_out_of_a_are_refused_on_a_boxes(tmp_path):
+    a, b = load_stage("A"), load_stage("B")
+    left_out = [m for m in b.movers if m.name not in {mv.name for mv in a.movers}]
+    boxes = [{"center": list(x.center), "half_size": list(x.half_size)} for x in a.static_boxes]
+    movers = [{"radius": m.radius, "period": m.period, "keyframes": [list(k) for k in m.keyframes[:-1]]}
+              for m in left_out]
+    with pytest.raises(StageError, match="through static_boxes"):
+        load_stage(_geometry_stage(tmp_path, boxes, movers))
+
+
+def test_the_loaders_segment_distance_is_the_exact_one():
+    from morlnav.sim.stage import Box, _segment_box_distance as loader_distance
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        box = Box(tuple(rng.uniform(-1, 1, 2)), tuple(rng.uniform(0.05, 0.6, 2)))
+        p, q = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
+        assert loader_distance(p, q, box) == pytest.approx(_segment_box_distance(p, q, box), abs=1e-7)

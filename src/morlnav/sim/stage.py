@@ -192,9 +192,50 @@ def stage_from_dict(data, source: str = "<memory>") -> Stage:
             frames.append((period, frames[0][1], frames[0][2]))
         movers.append(Mover(str(m.get("name", f"mover{i + 1}")), radius, period, tuple(frames)))
 
+    _check_overlaps(boxes, movers, src)
     stage = Stage(name, description, half, tuple(boxes), tuple(movers), source)
     free_start_goal(stage)  # a stage that cannot host an episode fails here, not in a reset loop
     return stage
+
+
+def _segment_box_distance(p, q, box: Box) -> float:
+    """Distance from the segment ``p``-``q`` to an axis-aligned box (0 when they meet): the
+    distance to a convex set is convex along the segment, so a golden-section search finds
+    its minimum."""
+    c, h = np.asarray(box.center), np.asarray(box.half_size)
+
+    def dist(u):
+        d = np.abs(p + u * (q - p) - c) - h
+        return float(np.linalg.norm(np.maximum(d, 0.0)))
+
+    lo, hi, g = 0.0, 1.0, (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(60):
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        if dist(a) <= dist(b):
+            hi = b
+        else:
+            lo = a
+    return min(dist(0.0), dist(1.0), dist(0.5 * (lo + hi)))
+
+
+def _check_overlaps(boxes: list[Box], movers: list[Mover], src: str) -> None:
+    """Static boxes must not overlap (touching is fine) and no mover's loop may pass through
+    a box: such geometry has no single answer to "which obstacle did the robot hit", and a
+    physics engine (MuJoCo) cannot hold it either. :class:`StageError` naming the fields."""
+    for j, b in enumerate(boxes):
+        for i in range(j):
+            a = boxes[i]
+            gap = np.abs(np.subtract(a.center, b.center)) - np.add(a.half_size, b.half_size)
+            if np.all(gap < -1e-9):
+                raise StageError(f"{src}: field 'static_boxes[{j}]' overlaps static_boxes[{i}]; boxes may touch "
+                                 "but not overlap")
+    for i, m in enumerate(movers):
+        frames = np.asarray(m.keyframes, np.float64)[:, 1:]
+        for j in range(len(frames) - 1):
+            for k, b in enumerate(boxes):
+                if _segment_box_distance(frames[j], frames[j + 1], b) < m.radius - 1e-9:
+                    raise StageError(f"{src}: field 'movers[{i}].keyframes[{j}]' moves the mover (radius "
+                                     f"{m.radius:g} m) through static_boxes[{k}] on its way to the next keyframe")
 
 
 def _static_clearance(points: np.ndarray, stage: Stage) -> np.ndarray:
