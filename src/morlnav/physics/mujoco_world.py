@@ -18,14 +18,14 @@ speed, as a DC motor's does, and a wheel never turns faster than 6.39 rad/s (0.2
 at the rim) where the kinematic world allows 0.22 m/s. :meth:`RobotModel.idealised` is the
 robot the kinematic world assumes: strong motors, no speed limit, grippy wheels.
 
-This first part is the world and the robot; the Gymnasium ids, ``eval --engine mujoco``
-and the transfer benchmark build on it.
+The Gymnasium faces are :mod:`morlnav.envs.mujoco_env`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -129,15 +129,34 @@ def build_mjcf(stage: Stage, robot: RobotModel | None = None) -> str:
 </mujoco>"""
 
 
-def mover_positions(stage: Stage, phase, time: float) -> np.ndarray:
-    """Mover centres ``(M, 2)`` at ``time`` (NumPy; the kinematic world's
-    :func:`morlnav.sim.core.mover_positions`: linear between keyframes, looping)."""
-    out = np.zeros((len(stage.movers), 2))
+def mover_positions(stage: Stage, phase, time) -> np.ndarray:
+    """Mover centres ``(M, 2)`` at ``time``, or ``(K, M, 2)`` at each of ``K`` times (NumPy;
+    the kinematic world's :func:`morlnav.sim.core.mover_positions`: linear between
+    keyframes, looping)."""
+    times = np.asarray(time, np.float64)
+    out = np.zeros(times.shape + (len(stage.movers), 2))
     for i, m in enumerate(stage.movers):
         kf = np.asarray(m.keyframes, np.float64)
-        tau = (float(phase[i]) + time) % m.period
-        out[i] = [np.interp(tau, kf[:, 0], kf[:, 1]), np.interp(tau, kf[:, 0], kf[:, 2])]
+        tau = (float(phase[i]) + times) % m.period
+        out[..., i, 0] = np.interp(tau, kf[:, 0], kf[:, 1])
+        out[..., i, 1] = np.interp(tau, kf[:, 0], kf[:, 2])
     return out
+
+
+def headings(quaternions) -> np.ndarray:
+    """Yaw angles (rad) of unit quaternions ``(..., 4)`` (w, x, y, z)."""
+    w, x, y, z = np.moveaxis(np.asarray(quaternions, np.float64), -1, 0)
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class Trace(NamedTuple):
+    """The physics steps of one :meth:`MuJoCoWorld.drive`: after step ``k`` (``k = 0..K-1``)."""
+
+    h: np.ndarray  # (K,) seconds since the drive began
+    positions: np.ndarray  # (K, 2) the robot's centre
+    headings: np.ndarray  # (K,)
+    qpos: np.ndarray  # (K, nq) to rewind to
+    qvel: np.ndarray  # (K, nv)
 
 
 class MuJoCoWorld:
@@ -173,30 +192,54 @@ class MuJoCoWorld:
     def pose(self) -> tuple[float, float, float]:
         """``(x, y, heading)`` of the robot's centre (between the wheels)."""
         q = self.data.qpos
-        w, x, y, z = q[3:7]
-        return float(q[0]), float(q[1]), math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return float(q[0]), float(q[1]), float(headings(q[3:7]))
 
     def movers(self) -> np.ndarray:
         return mover_positions(self.stage, self.phase, self.time)
 
-    def ranges(self, n: int = 40, min_range: float = 0.12, max_range: float = 3.5) -> np.ndarray:
-        """``n`` LiDAR ranges over 360° (beam 0 straight ahead, counter-clockwise) from the
-        LiDAR site, horizontal, clipped to ``[min_range, max_range]`` (no return: max)."""
+    def distances(self, n: int = 40) -> np.ndarray:
+        """The true distances (m) along ``n`` LiDAR beams over 360° (beam 0 straight ahead,
+        counter-clockwise) from the LiDAR site, horizontal, to the first wall, box or mover;
+        ``inf`` where a beam hits nothing within 10 m. No clipping, no noise."""
         x, y, heading = self.pose()
         origin = np.array([x, y, self.data.site_xpos[self._lidar][2]])
         a = heading + np.arange(n) * (2.0 * np.pi / n)
         vec = np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=-1).reshape(-1)
         geom = np.zeros(n, np.int32)
         dist = np.zeros(n)
-        self.mujoco.mj_multiRay(self.model, self.data, origin, vec, self._groups, 1, -1, geom, dist, None, n,
-                                max_range + 1.0)
-        return np.clip(np.where(dist < 0, max_range, dist), min_range, max_range)
+        self.mujoco.mj_multiRay(self.model, self.data, origin, vec, self._groups, 1, -1, geom, dist, None, n, 10.0)
+        return np.where(dist < 0, np.inf, dist)
 
-    def drive(self, v: float, omega: float, duration: float) -> None:
-        """Command ``(v, omega)`` for ``duration`` seconds of physics (movers moving)."""
+    def ranges(self, n: int = 40, min_range: float = 0.12, max_range: float = 3.5) -> np.ndarray:
+        """:meth:`distances` clipped to ``[min_range, max_range]`` (no return: max)."""
+        return np.clip(self.distances(n), min_range, max_range)
+
+    def drive(self, v: float, omega: float, duration: float) -> Trace:
+        """Command ``(v, omega)`` for ``duration`` seconds of physics (movers moving with the
+        clock); the :class:`Trace` of every physics step."""
         self.data.ctrl[:] = self.robot.wheel_speeds(v, omega)
-        steps = max(1, int(round(duration / self.model.opt.timestep)))
-        for _ in range(steps):
-            self.time += self.model.opt.timestep
-            self._place_movers()
-            self.mujoco.mj_step(self.model, self.data)
+        ts = self.model.opt.timestep
+        steps = max(1, int(round(duration / ts)))
+        h = ts * np.arange(1, steps + 1)
+        track = mover_positions(self.stage, self.phase, self.time + h)  # (K, M, 2)
+        qpos = np.empty((steps, self.model.nq))
+        qvel = np.empty((steps, self.model.nv))
+        d, mj_step, z = self.data, self.mujoco.mj_step, OBSTACLE_HEIGHT / 2
+        for k in range(steps):
+            if track.shape[1]:
+                d.mocap_pos[:, :2] = track[k]
+                d.mocap_pos[:, 2] = z
+            mj_step(self.model, d)
+            qpos[k] = d.qpos
+            qvel[k] = d.qvel
+        self.time += float(h[-1])
+        return Trace(h, qpos[:, 0:2].copy(), headings(qpos[:, 3:7]), qpos, qvel)
+
+    def rewind(self, trace: Trace, k: int, start_time: float) -> None:
+        """Back to the state after physics step ``k`` of ``trace`` (a drive that began at
+        ``start_time``): the robot's pose and velocities, the movers, the clock."""
+        self.data.qpos[:] = trace.qpos[k]
+        self.data.qvel[:] = trace.qvel[k]
+        self.time = float(start_time + trace.h[k])
+        self._place_movers()
+        self.mujoco.mj_forward(self.model, self.data)
