@@ -392,6 +392,27 @@ def test_report_page_is_self_contained(report, tmp_path):
     assert "PROBE images=5 errors=[]" in dom
 
 
+def test_report_transfer_column(report, tmp_path):
+    pytest.importorskip("mujoco", reason="the transfer column needs the mujoco extra: pip install -e '.[mujoco]'")
+    from morlnav.report.experiment_report import write_report
+
+    out, _ = report
+    write_report(out, tmp_path / "rep", episodes=2, transfer=True)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    suite = md[md.index("Suite results"):]
+    header = next(line for line in suite.splitlines() if line.startswith("| cell"))
+    assert header.rstrip(" |").endswith("success in MuJoCo | transfer gap")
+    results = json.loads((tmp_path / "rep" / "results.json").read_text())
+    for name, cell in results["cells"].items():
+        cached = json.loads((out / name / "transfer.json").read_text())
+        (c,) = cached["comparisons"]  # one preference per cell: balanced for the multi-objective one
+        assert cell["transfer"]["gap"] == c["gap"] and cell["transfer"]["mujoco"] == c["mujoco"]["across_seeds"]
+        assert (c["preference"] == "given") == (name == "mo-td3_empty_tuned")
+    # without --transfer, no column
+    write_report(out, tmp_path / "plain", episodes=2)
+    assert "success in MuJoCo" not in (tmp_path / "plain" / "report.md").read_text()
+
+
 def test_findings_against_hand_made_curves():
     from types import SimpleNamespace
 

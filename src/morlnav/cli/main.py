@@ -276,6 +276,12 @@ def eval_(
     perturb: Annotated[bool, typer.Option(
         help="Also under the sim-to-real options, each alone and all together: lidar_dropout=0.1, "
              "scan_period=2 (a 5 Hz scan), action_delay=1 (a command one step late).")] = False,
+    engine: Annotated[str, typer.Option(
+        help="jax (the kinematic simulator) or mujoco: the same suite in MuJoCo with a wheeled TurtleBot3, "
+             "reported beside the kinematic result (the transfer gap; needs pip install -e '.[mujoco]').")] = "jax",
+    robot: Annotated[str, typer.Option(
+        help="--engine mujoco: burger (the TurtleBot3 Burger's motors and wheels) or idealised "
+             "(strong motors, no speed limit: what the kinematic world assumes).")] = "burger",
 ) -> None:
     """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise)."""
     from morlnav import api
@@ -290,6 +296,19 @@ def eval_(
         _fail("--weights and --weights-grid exclude each other: one preference, or a grid of them")
     if perturb and weights_grid is not None:
         _fail("--perturb evaluates one policy (one preference), not a front: drop --weights-grid")
+    if engine not in ("jax", "mujoco"):
+        _fail(f"--engine must be jax or mujoco; got {engine!r}")
+    if engine == "mujoco":
+        from morlnav.envs.mujoco_env import ROBOTS
+
+        if perturb or weights_grid is not None:
+            _fail("--engine mujoco compares the suite in both engines at one preference per row: drop "
+                  + ("--perturb" if perturb else "--weights-grid"))
+        if robot not in ROBOTS:
+            _fail(f"--robot must be one of {', '.join(ROBOTS)}; got {robot!r}")
+        _check_transfer("--engine mujoco")
+    elif robot != "burger":
+        _fail("--robot is for --engine mujoco")
     w = parse_weights(weights) if weights is not None else None
     check_episodes(episodes)
     cfg = api.read_config(run_dir)
@@ -303,7 +322,12 @@ def eval_(
             _fail(f"--render-episodes must be in [1, 1000], got {render_episodes}")
 
     console = _console()
-    if perturb:
+    if engine == "mujoco":
+        from morlnav.evaluate.transfer import evaluate_transfer_run, format_transfer_table
+
+        result = evaluate_transfer_run(run_dir, episodes, stage=stage, weights=w, robot=robot, json_out=json_out)
+        console.print(format_transfer_table(result))
+    elif perturb:
         from morlnav.evaluate.run import evaluate_perturbed_run, format_perturbed_table
 
         result = evaluate_perturbed_run(run_dir, episodes, stage=stage, json_out=json_out, weights=w)
@@ -320,7 +344,7 @@ def eval_(
     if json_out is not None:
         console.print(f"wrote {escape(str(json_out))}")
     if render_out is not None:
-        path, _ = api.render_run(run_dir, render_out, render_episodes, stage=stage, weights=w)
+        path, _ = api.render_run(run_dir, render_out, render_episodes, stage=stage, weights=w, engine=engine)
         console.print(f"wrote {escape(str(path))}")
 
 
@@ -417,6 +441,8 @@ def experiment(
     force: Annotated[bool, typer.Option(help="Run this grid in --out although it records another (cells whose "
                                              "config changed start over).")] = False,
     report: Annotated[bool, typer.Option(help="Then write the report to OUT/report (morlnav report).")] = False,
+    transfer: Annotated[bool, typer.Option(
+        help="With --report: the transfer column (each cell's suite in MuJoCo; the mujoco extra).")] = False,
 ) -> None:
     """Train a grid of runs (the paper's comparison, or your own), resumable; then, with --report, the report."""
     from morlnav.experiment import LocalBackend, RayBackend, load_spec, run_experiment
@@ -427,6 +453,10 @@ def experiment(
         _fail("--workers is for --backend local; with ray, give --cpus-per-cell")
     if backend != "ray" and (address is not None or cpus_per_cell != 1.0 or gpus_per_cell != 0.0):
         _fail("--address, --cpus-per-cell and --gpus-per-cell are for --backend ray")
+    if transfer:
+        if not report:
+            _fail("--transfer is a column of the report: give --report too")
+        _check_transfer()
     grid = load_spec(spec)
     runner = LocalBackend(workers) if backend == "local" else RayBackend(address, cpus_per_cell, gpus_per_cell)
     _check_folder(out, "--out")
@@ -441,7 +471,7 @@ def experiment(
     console.print(f"experiment {escape(grid.name)}: {len(results)} cells done ({trained} trained now, "
                   f"{len(results) - trained} finished earlier) in {escape(str(out))}")
     if report:
-        _write_report(out, out / "report", console)
+        _write_report(out, out / "report", console, transfer=transfer)
 
 
 @app.command()
@@ -535,10 +565,20 @@ app.add_typer(_ros_app(2), name="ros2")
 app.add_typer(_ros_app(1), name="ros1")
 
 
-def _write_report(exp_dir: Path, report_out: Path, console, episodes: int = 100) -> None:
+def _check_transfer(option: str = "--transfer") -> None:
+    """Refuse ``option`` (MuJoCo's) without the mujoco extra, naming it."""
+    from morlnav.evaluate.transfer import check_engine
+
+    try:
+        check_engine("mujoco")
+    except ImportError as exc:
+        _fail(f"{option}: {exc}")
+
+
+def _write_report(exp_dir: Path, report_out: Path, console, episodes: int = 100, transfer: bool = False) -> None:
     from morlnav.report.experiment_report import write_report
 
-    for p in write_report(exp_dir, report_out, episodes=episodes, console=console):
+    for p in write_report(exp_dir, report_out, episodes=episodes, console=console, transfer=transfer):
         console.print(f"wrote {escape(str(p))}")
 
 
@@ -547,14 +587,19 @@ def report_(
     exp_dir: Annotated[Path, typer.Argument(help="An experiment folder (morlnav experiment ... --out DIR).")],
     out: Annotated[Path | None, typer.Option(help="Report folder (default: DIR/report).")] = None,
     episodes: Annotated[int, typer.Option(help="Suite episodes per seed of each cell's evaluation.")] = 100,
+    transfer: Annotated[bool, typer.Option(
+        help="A transfer column: each cell's suite also in MuJoCo with a wheeled TurtleBot3 (success there, "
+             "and the gap); needs pip install -e '.[mujoco]'.")] = False,
 ) -> None:
     """The experiment's report: index.html, report.md with its figures, results.tex (tables for a paper)."""
     from morlnav.experiment import read_experiment
 
+    if transfer:
+        _check_transfer()
     read_experiment(exp_dir)  # an experiment there, before anything is evaluated
     report_out = out if out is not None else exp_dir / "report"
     _check_folder(report_out, "--out")
-    _write_report(exp_dir, report_out, _console(), episodes)
+    _write_report(exp_dir, report_out, _console(), episodes, transfer)
 
 
 DEMO_EPISODES = 1000  # ~2 minutes of training on 2 cores with the tuned preset (16 environments)

@@ -31,7 +31,7 @@ import jax
 import numpy as np
 
 from morlnav.envs.nav_env import N_DISCRETE, NavEnv
-from morlnav.envs.registration import env_ids
+from morlnav.envs.registration import ENGINES, env_ids
 from morlnav.evaluate.run import check_stage
 from morlnav.evaluate.suite import (
     EPISODE_FIELDS,
@@ -50,9 +50,10 @@ from morlnav.sim.outcomes import OUTCOME_NAMES
 from morlnav.sim.stage import available_stages
 
 # The env settings that define a suite besides its stage (NavEnv's keyword arguments).
-ENV_SETTINGS = ("reward", "lidar_noise", "dt", "timeout", "random_mover_phase")
+ENV_SETTINGS = ("reward", "lidar_noise", "dt", "timeout", "random_mover_phase", "lidar_dropout", "scan_period",
+                "action_delay")
 _STEP_INFO = ("reward_components", "min_obstacle_dist", "linear_velocity", "angular_velocity")
-_INT_FIELDS = ("outcome", "steps")
+INT_FIELDS = ("outcome", "steps")
 
 
 def _brief(x, limit: int = 80) -> str:
@@ -105,17 +106,25 @@ def _discrete(policy, discrete) -> bool:
     return bool(discrete)
 
 
-def make_suite_env(stage: str | Path = "B", *, discrete: bool = False, env_kwargs: dict | None = None) -> gym.Env:
+def make_suite_env(stage: str | Path = "B", *, discrete: bool = False, env_kwargs: dict | None = None,
+                   engine: str = "jax") -> gym.Env:
     """The Gymnasium env the suite is played in: ``gymnasium.make`` of the stage's registered
-    id (its ``-Discrete-`` id if ``discrete``) for a shipped stage, :class:`NavEnv` for a
-    stage file. ``env_kwargs``: any of :data:`ENV_SETTINGS` (NavEnv's defaults otherwise)."""
+    id (its ``-Discrete-`` id if ``discrete``; its ``MuJoCo-`` id for ``engine="mujoco"``)
+    for a shipped stage, :class:`NavEnv` (or ``MuJoCoNavEnv``) for a stage file.
+    ``env_kwargs``: any of :data:`ENV_SETTINGS` (NavEnv's defaults otherwise)."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
     check_stage(stage)
     kwargs = dict(env_kwargs or {})
     unknown = sorted(set(kwargs) - set(ENV_SETTINGS))
     if unknown:
         raise ValueError(f"unknown env setting {unknown[0]!r}; allowed: {', '.join(ENV_SETTINGS)}")
     if str(stage) in available_stages():
-        return gym.make(env_ids(str(stage))["discrete" if discrete else "continuous"], **kwargs)
+        return gym.make(env_ids(str(stage), engine)["discrete" if discrete else "continuous"], **kwargs)
+    if engine == "mujoco":
+        from morlnav.envs.mujoco_env import MuJoCoNavEnv
+
+        return MuJoCoNavEnv(stage, discrete=discrete, **kwargs)
     return NavEnv(stage, discrete=discrete, **kwargs)
 
 
@@ -161,7 +170,7 @@ def _accumulate(stats, motion, reward, info, old_pos, new_pos):
     return add_step(stats, reward, info, old_pos, new_pos), add_motion(motion, info)
 
 
-def _play(env: gym.Env, act: Callable, discrete: bool, key, episode: int) -> dict:
+def play_episode(env: gym.Env, act: Callable, discrete: bool, key, episode: int) -> dict:
     """Suite episode ``episode`` (key ``key``) in ``env``; its ``EPISODE_FIELDS``."""
     base = env.unwrapped
     obs, info = env.reset(options={"episode_key": key})
@@ -180,7 +189,8 @@ def _play(env: gym.Env, act: Callable, discrete: bool, key, episode: int) -> dic
 
 
 def run_policy_suite(policy, stage: str | Path = "B", episodes: int = 100, *, discrete: bool | None = None,
-                     suite_seed: int | None = None, env_kwargs: dict | None = None) -> dict[str, np.ndarray]:
+                     suite_seed: int | None = None, env_kwargs: dict | None = None,
+                     engine: str = "jax") -> dict[str, np.ndarray]:
     """Play the first ``episodes`` episodes of a stage's suite with ``policy`` through the
     Gymnasium env; the per-episode results of :func:`~morlnav.evaluate.suite.run_suite`.
 
@@ -190,33 +200,34 @@ def run_policy_suite(policy, stage: str | Path = "B", episodes: int = 100, *, di
         ``{field: (1, episodes) array}`` for ``EPISODE_FIELDS`` (one "seed": the policy),
         as :func:`~morlnav.evaluate.suite.run_suite` returns them.
     """
-    rows, _ = _run(policy, stage, episodes, discrete, suite_seed, env_kwargs)
+    rows, _ = _run(policy, stage, episodes, discrete, suite_seed, env_kwargs, engine)
     return rows
 
 
-def _run(policy, stage, episodes, discrete, suite_seed, env_kwargs):
+def _run(policy, stage, episodes, discrete, suite_seed, env_kwargs, engine="jax"):
     act, kind = policy_function(policy)
     episodes = check_episodes(episodes)
     discrete = _discrete(policy, discrete)
-    env = make_suite_env(stage, discrete=discrete, env_kwargs=env_kwargs)  # before JAX starts (NavEnv's dispatch)
+    env = make_suite_env(stage, discrete=discrete, env_kwargs=env_kwargs, engine=engine)  # before JAX starts
     try:
         _check_space(policy, env)
         params = env.unwrapped.params
         keys = np.asarray(suite_keys(params, episodes, suite_seed))
-        results = [_play(env, act, discrete, keys[i], i) for i in range(episodes)]
+        results = [play_episode(env, act, discrete, keys[i], i) for i in range(episodes)]
     finally:
         env.close()
-    rows = {k: np.asarray([[r[k] for r in results]], np.int32 if k in _INT_FIELDS else np.float32)
+    rows = {k: np.asarray([[r[k] for r in results]], np.int32 if k in INT_FIELDS else np.float32)
             for k in EPISODE_FIELDS}
     meta = suite_meta(params, episodes, suite_seed)
     about = {"kind": kind, "type": f"{type(policy).__module__}.{type(policy).__qualname__}",
-             "env_id": env.spec.id if env.spec is not None else None, "discrete": discrete}
+             "env_id": env.spec.id if env.spec is not None else None, "discrete": discrete,
+             "engine": engine}
     return rows, (meta, about)
 
 
 def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, discrete: bool | None = None,
                     suite_seed: int | None = None, env_kwargs: dict | None = None,
-                    json_out: str | Path | None = None) -> dict:
+                    json_out: str | Path | None = None, engine: str = "jax") -> dict:
     """Evaluate any policy on the fixed evaluation suite of ``stage``, through the Gymnasium env.
 
     The episodes are exactly those of :func:`~morlnav.evaluate.suite.run_suite` (same starts,
@@ -236,9 +247,12 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
         else continuous.
     :param suite_seed: the suite's base seed; ``None`` for the stage's default.
     :param env_kwargs: env settings, any of ``reward``, ``lidar_noise``, ``dt``, ``timeout``,
-        ``random_mover_phase`` (NavEnv's defaults otherwise, which are a run's defaults). They
+        ``random_mover_phase``, ``lidar_dropout``, ``scan_period``, ``action_delay`` (NavEnv's
+        defaults otherwise, which are a run's defaults). They
         are part of the suite: compare runs evaluated with the same ones.
     :param json_out: also write the summary to this JSON file.
+    :param engine: ``"jax"`` (the kinematic world) or ``"mujoco"`` (the same suite in MuJoCo
+        with a wheeled TurtleBot3: ``morlnav/MuJoCo-Stage<X>-v0``; needs the ``mujoco`` extra).
     :return: the summary of :func:`~morlnav.evaluate.suite.summarize` (one "seed", the
         policy), with :func:`~morlnav.evaluate.suite.suite_meta` under ``"suite"`` and
         ``"policy"``: ``kind`` (``"predict"`` or ``"callable"``), ``type``, ``env_id`` and
@@ -258,7 +272,7 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
         summary = evaluate_policy(model, "B", episodes=100, json_out="ppo_B.json")
         rich.print(format_table(summary))
     """
-    rows, (meta, about) = _run(policy, stage, episodes, discrete, suite_seed, env_kwargs)
+    rows, (meta, about) = _run(policy, stage, episodes, discrete, suite_seed, env_kwargs, engine)
     summary = summarize(rows, meta)
     summary["policy"] = about
     if json_out is not None:
@@ -266,4 +280,5 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
     return summary
 
 
-__all__ = ["ENV_SETTINGS", "evaluate_policy", "make_suite_env", "policy_function", "run_policy_suite"]
+__all__ = ["ENV_SETTINGS", "evaluate_policy", "make_suite_env", "play_episode", "policy_function",
+           "run_policy_suite"]

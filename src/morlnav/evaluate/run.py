@@ -163,10 +163,15 @@ def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = 
 
 
 def render_run(run_dir: str | Path, out: str | Path, episodes: int = 3, *, seed_index: int = 0,
-               stage: str | None = None, fps: float = 10.0, size: int = 480, weights=None) -> tuple[Path, list[dict]]:
+               stage: str | None = None, fps: float = 10.0, size: int = 480, weights=None,
+               engine: str = "jax") -> tuple[Path, list[dict]]:
     """Record ``episodes`` episodes of the trained greedy policy (seed ``seed_index`` of the
-    run; a multi-objective one at ``weights``) to a GIF or MP4."""
-    from morlnav.envs.nav_env import NavEnv
+    run; a multi-objective one at ``weights``) to a GIF or MP4, in the kinematic world or,
+    ``engine="mujoco"``, in MuJoCo."""
+    if engine == "mujoco":
+        from morlnav.envs.mujoco_env import MuJoCoNavEnv as NavEnv
+    else:
+        from morlnav.envs.nav_env import NavEnv
     from morlnav.render.video import check_video_suffix, record_episodes, write_video
 
     check_video_suffix(out)

@@ -80,12 +80,19 @@ def cached(run_dir: Path, record: dict, name: str, key: dict, compute: Callable[
 class _CellResults:
     """A trained cell: its run (episodes), checkpoint record and suite evaluations."""
 
-    def __init__(self, cell: Cell, run_dir: Path, episodes: int):
+    def __init__(self, cell: Cell, run_dir: Path, episodes: int, transfer: bool = False):
         self.cell, self.dir, self.cfg = cell, run_dir, cell.config
         self.run: Run = load_run(run_dir)
         self.record = record = latest_record(run_dir)
         key = {"episodes": episodes}
         self.eval = cached(run_dir, record, "eval.json", key, lambda: evaluate_run(run_dir, episodes))
+        self.transfer = None  # the suite in MuJoCo (balanced preference for multi-objective cells)
+        if transfer:
+            from morlnav.evaluate.transfer import evaluate_transfer_run
+
+            weights = NAMED_PREFERENCES["balanced"] if self.cfg.multi_objective else None
+            self.transfer = cached(run_dir, record, "transfer.json", {**key, "robot": "burger"},
+                                   lambda: evaluate_transfer_run(run_dir, episodes, weights=weights))
         self.preferences, self.front = {}, None
         if self.cfg.multi_objective:
             others = [p for p in COMPARE_PREFERENCES if p != "balanced"]
@@ -252,11 +259,23 @@ def _mean_ci_cells(summary: dict, columns) -> list[str]:
     return [format_mean_ci(summary["across_seeds"][k], pct, 1 if pct else 2) for k, _, pct in columns]
 
 
-def _suite_table(cells: list[_CellResults], episodes: int) -> Table:
+TRANSFER_COLUMNS = ("success in MuJoCo", "transfer gap")
+
+
+def _suite_table(cells: list[_CellResults], episodes: int, transfer: bool = False) -> Table:
     rows = [[c.name, *_mean_ci_cells(c.eval, SUITE_COLUMNS)] for c in cells]
     note = (f"{episodes} suite episodes per seed on the cell's stage, greedy policy (multi-objective cells at the "
             "balanced preference); mean ± 95% CI over seeds (Student t).")
-    return Table("Suite results", ["cell", *(label for _, label, _ in SUITE_COLUMNS)], rows, "suite", note)
+    columns = ["cell", *(label for _, label, _ in SUITE_COLUMNS)]
+    if transfer:
+        for row, c in zip(rows, cells, strict=True):
+            comparison = c.transfer["comparisons"][0]
+            row += [format_mean_ci(comparison["mujoco"]["across_seeds"]["success_rate"], True, 1),
+                    format_mean_ci(comparison["gap"]["success_rate"], True, 1)]
+        columns += TRANSFER_COLUMNS
+        note += (" Transfer: the same episodes in MuJoCo with a wheeled TurtleBot3 Burger (morlnav eval --engine "
+                 "mujoco); the gap is MuJoCo's success minus the kinematic world's, per seed (paired).")
+    return Table("Suite results", columns, rows, "suite", note)
 
 
 def _wallclock_table(cells: list[_CellResults]) -> Table:
@@ -309,13 +328,20 @@ def _compare_table(stage: str, cells: list[_CellResults]) -> Table:
 
 
 def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes: int = 100,
-                 console=None) -> list[Path]:
+                 console=None, transfer: bool = False) -> list[Path]:
     """Evaluate (or read the cached evaluations of) every trained cell of the experiment in
     ``exp_dir`` and write the report into ``out`` (default ``exp_dir/report``); returns the
-    paths of ``index.html``, ``report.md``, ``results.tex`` and ``results.json``."""
+    paths of ``index.html``, ``report.md``, ``results.tex`` and ``results.json``.
+
+    ``transfer``: also play each cell's suite in MuJoCo (the ``mujoco`` extra) and give the
+    suite table a transfer column (success there and the gap)."""
     exp_dir = Path(exp_dir)
     exp = read_experiment(exp_dir)
     check_episodes(episodes)
+    if transfer:
+        from morlnav.evaluate.transfer import check_engine
+
+        check_engine("mujoco")
     out = Path(out) if out is not None else exp_dir / "report"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
@@ -327,7 +353,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     for cell in trained:
         if console is not None:
             console.print(f"evaluating {cell.name} ...")
-        results[cell.name] = _CellResults(cell, exp_dir / cell.name, episodes)
+        results[cell.name] = _CellResults(cell, exp_dir / cell.name, episodes, transfer)
     cells = list(results.values())
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
@@ -351,7 +377,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     sections.append(panels)
     if single:
         sections.append(Section("The four best episodes").add(_best_table(single)))
-    sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes)))
+    sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes, transfer)))
     sections.append(Section("Training cost").add(_wallclock_table(cells)))
     checked = Section("The paper's findings, checked").add(_findings_table(found))
     for f in found:
@@ -374,9 +400,17 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),
                                                 "stability": stability(c.run),
-                                                "suite": c.eval["across_seeds"]} for c in cells}},
+                                                "suite": c.eval["across_seeds"],
+                                                **({"transfer": _transfer_json(c)} if transfer else {})}
+                                       for c in cells}},
                             out / "results.json"))
     return paths
+
+
+def _transfer_json(c: _CellResults) -> dict:
+    """A cell's suite in MuJoCo and its gap, for results.json."""
+    comparison = c.transfer["comparisons"][0]
+    return {"mujoco": comparison["mujoco"]["across_seeds"], "gap": comparison["gap"]}
 
 
 def _multi_section(cells: list[_CellResults], multi: list[_CellResults], figures: Path) -> Section:
