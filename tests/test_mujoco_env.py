@@ -203,7 +203,7 @@ def test_mujoco_env_pickles_mid_episode():
 
 @needs_mujoco
 def test_mo_mujoco_reward_is_the_vector_of_the_scalar():
-    from morlnav.envs.mujoco_env import MuJoCoNavEnv, MOMuJoCoNavEnv
+    from morlnav.envs.mujoco_env import MOMuJoCoNavEnv, MuJoCoNavEnv
 
     mo, single = MOMuJoCoNavEnv("B"), MuJoCoNavEnv("B")
     mo.reset(seed=1)
@@ -325,3 +325,32 @@ def test_robot_must_be_known():
 
     with pytest.raises(ValueError, match="robot must be one of burger, idealised"):
         MuJoCoNavEnv("B", robot="heavy")
+
+
+@needs_mujoco
+def test_an_exported_policy_runs_unchanged_in_mujoco(tiny_runs, tmp_path):
+    from morlnav.deploy.export import export_policy
+    from morlnav.deploy.runtime import load
+    from morlnav.evaluate import evaluate_policy
+    from morlnav.evaluate.transfer import evaluate_transfer_run
+
+    _, run = tiny_runs["td3"]
+    policy = load(str(export_policy(run, tmp_path / "policy")))  # NumPy only: what the robot runs
+    summary = evaluate_policy(lambda obs: policy.act(obs), "B", episodes=3, engine="mujoco",
+                              env_kwargs={"timeout": 3.0})
+    # seed 0 of the run in MuJoCo, played by morlnav's own policy: the same episodes, the same ends
+    ours = evaluate_transfer_run(run, 3)["comparisons"][0]["mujoco"]
+    assert summary["per_seed"]["success_rate"][0] == ours["per_seed"]["success_rate"][0]
+    assert summary["per_seed"]["collision_rate"][0] == ours["per_seed"]["collision_rate"][0]
+    assert summary["per_seed"]["path_length_all"][0] == pytest.approx(ours["per_seed"]["path_length_all"][0],
+                                                                      abs=1e-4)
+
+
+@needs_mujoco
+def test_gymnasium_vectorises_the_mujoco_env():
+    envs = gym.make_vec("morlnav/MuJoCo-StageB-v0", num_envs=2, vectorization_mode="sync")
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, 44)
+    obs, reward, terminated, truncated, info = envs.step(np.stack([FORWARD, STILL]))
+    assert obs.shape == (2, 44) and reward.shape == (2,) and set(info["outcome"]) <= {"NONE"}
+    envs.close()

@@ -496,7 +496,8 @@ def test_stage_b_loops_left_out_of_a_are_refused_on_a_boxes(tmp_path):
 
 
 def test_the_loaders_segment_distance_is_the_exact_one():
-    from morlnav.sim.stage import Box, _segment_box_distance as loader_distance
+    from morlnav.sim.stage import Box
+    from morlnav.sim.stage import _segment_box_distance as loader_distance
 
     rng = np.random.default_rng(0)
     for _ in range(300):

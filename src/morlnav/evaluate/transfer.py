@@ -28,9 +28,9 @@ from morlnav.evaluate.suite import (
     EPISODE_FIELDS,
     METRIC_KEYS,
     check_episodes,
-    evaluate,
     format_mean_ci,
     mean_ci95,
+    run_suite,
     suite_keys,
     suite_meta,
     summarize,
@@ -101,9 +101,10 @@ def evaluate_transfer_run(run_dir: str | Path, episodes: int = 100, *, stage: st
     ``"burger"`` (the TurtleBot3 Burger's motors) or ``"idealised"``.
 
     Returns ``{"run", "seeds", "robot", "comparisons": [{"preference", "weights", "jax",
-    "mujoco", "gap", "seconds"}]}``: ``jax`` and ``mujoco`` are suite summaries
-    (:func:`~morlnav.evaluate.suite.summarize`), ``gap`` as :func:`gap`, ``seconds`` the
-    wall-clock of each engine."""
+    "mujoco", "gap", "seconds", "steps"}]}``: ``jax`` and ``mujoco`` are suite summaries
+    (:func:`~morlnav.evaluate.suite.summarize`) with ``per_episode["outcome"]`` ``(S, E)``
+    added, ``gap`` as :func:`gap`, ``seconds`` the wall-clock of each engine, ``steps`` the
+    MuJoCo steps played."""
     check_engine("mujoco")
     check_episodes(episodes)
     from morlnav.envs.mujoco_env import MuJoCoNavEnv, robot_model
@@ -120,7 +121,9 @@ def evaluate_transfer_run(run_dir: str | Path, episodes: int = 100, *, stage: st
     try:
         for name, pp, w in prepared:
             t0 = time.perf_counter()
-            kinematic = evaluate(params, agent.greedy, pp, episodes, suite_seed)
+            kinematic_rows = run_suite(params, agent.greedy, pp, episodes, suite_seed)
+            kinematic = summarize(kinematic_rows, suite_meta(params, episodes, suite_seed))
+            kinematic["per_episode"] = {"outcome": kinematic_rows["outcome"].tolist()}
             t1 = time.perf_counter()
             rows = mujoco_suite(env, agent.greedy, pp, episodes, suite_seed)
             t2 = time.perf_counter()
