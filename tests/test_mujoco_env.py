@@ -325,6 +325,9 @@ def test_robot_must_be_known():
 
     with pytest.raises(ValueError, match="robot must be one of burger, idealised"):
         MuJoCoNavEnv("B", robot="heavy")
+    with pytest.raises(ValueError, match=r"dt must be a multiple of the physics step 0\.002 s; got 0\.125"):
+        MuJoCoNavEnv("B", dt=0.125)
+    assert MuJoCoNavEnv("B", dt=0.05).physics_steps == 25
 
 
 @needs_mujoco
