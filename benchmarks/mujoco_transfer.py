@@ -113,7 +113,7 @@ def figure(results: list[dict], out_png: Path, episodes: int) -> None:
 
     from morlnav.envs.mujoco_env import MuJoCoNavEnv
     from morlnav.envs.nav_env import NavEnv
-    from morlnav.evaluate.run import _policy_at, policy_on_stage
+    from morlnav.evaluate.run import policy_at, policy_on_stage
     from morlnav.runs.config import env_kwargs
 
     best = None
@@ -131,7 +131,7 @@ def figure(results: list[dict], out_png: Path, episodes: int) -> None:
     c = r["comparisons"][0]
     run = r["run"]["dir"]
     cfg, agent, pp, params = policy_on_stage(run)
-    pp, _ = _policy_at(run, agent, pp, None if c["weights"] is None else c["weights"])
+    pp, _ = policy_at(run, agent, pp, None if c["weights"] is None else c["weights"])
     one = jax.tree.map(lambda x: x[s], pp)
     greedy = jax.jit(agent.greedy)
 

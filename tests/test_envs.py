@@ -98,7 +98,9 @@ def _same_step(a, b):
 def test_env_ids_follow_the_naming():
     expected = set()
     for base in ("StageA", "StageB", "StageEmpty", "StageStatic", "StageCrowd"):
-        expected |= {f"morlnav/{base}-v0", f"morlnav/{base}-Discrete-v0", f"morlnav/MO-{base}-v0"}
+        for engine in ("", "MuJoCo-"):  # the kinematic world's ids, then MuJoCo's
+            name = engine + base
+            expected |= {f"morlnav/{name}-v0", f"morlnav/{name}-Discrete-v0", f"morlnav/MO-{name}-v0"}
     assert set(morlnav.ENV_IDS) == expected
     assert len(morlnav.ENV_IDS) == len(expected)
     for env_id in expected:
@@ -108,6 +110,8 @@ def test_env_ids_follow_the_naming():
 
 @pytest.mark.parametrize("env_id", morlnav.ENV_IDS)
 def test_check_env(env_id, sdl_dummy):
+    if "MuJoCo-" in env_id:
+        pytest.importorskip("mujoco", reason="the MuJoCo ids need the mujoco extra: pip install -e '.[mujoco]'")
     env = gym.make(env_id)
     base = env.unwrapped
     assert base.spec is not None and base.spec.id == env_id

@@ -1,6 +1,6 @@
 """The MuJoCo world's Gymnasium faces and ``eval --engine mujoco``: the same ids, spaces,
 episodes and outcomes as the kinematic envs, scripted crashes classed alike in both engines,
-``check_env``, the transfer evaluation of a run, and the errors of bad requests. The whole
+the transfer evaluation of a run, and the errors of bad requests. The whole
 file needs the ``mujoco`` extra except the tests of what happens without it."""
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import gymnasium as gym
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 from typer.testing import CliRunner
 
 import morlnav  # noqa: F401  (registers the ids)
@@ -66,15 +65,6 @@ def test_every_shipped_stage_has_the_three_mujoco_ids():
             ours.close()
     mo = gym.make(env_ids("B", "mujoco")["mo"]).unwrapped
     assert mo.reward_space == MONavEnv("B").reward_space and mo.reward_dim == 4
-
-
-@needs_mujoco
-@pytest.mark.parametrize("kind", ["continuous", "discrete"])
-def test_check_env_passes_for_the_mujoco_ids(kind):
-    for stage in ("A", "B"):
-        env = gym.make(env_ids(stage, "mujoco")[kind])
-        check_env(env.unwrapped, skip_render_check=True)
-        env.close()
 
 
 @needs_mujoco

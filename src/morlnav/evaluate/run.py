@@ -24,7 +24,7 @@ from morlnav.runs import RunWarning, env_params, load_policy
 from morlnav.runs.config import ConfigError, check_suite_size, current_stage_digest, env_kwargs, resolve_stage
 
 
-def _run_meta(run_dir, cfg) -> dict:
+def run_meta(run_dir, cfg) -> dict:
     return {"dir": str(run_dir), "algo": cfg.algo, "preset": cfg.preset, "seeds": list(cfg.seeds),
             "trained_stage": cfg.env.stage, "episodes_trained": cfg.episodes}
 
@@ -50,7 +50,7 @@ def policy_on_stage(run_dir, stage: str | None = None):
     return cfg, agent, policy_params, env_params(cfg, stage)
 
 
-def _policy_at(run_dir, agent, policy_params, weights):
+def policy_at(run_dir, agent, policy_params, weights):
     """The policy parameters to evaluate: a multi-objective policy set to ``weights``
     (default balanced); a single-objective one as it is (``weights`` refused)."""
     if agent.objectives == 1:
@@ -71,9 +71,9 @@ def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None 
     normalised to sum to 1; default equal weights); an error for a single-objective run."""
     check_episodes(episodes)
     cfg, agent, policy_params, params = policy_on_stage(run_dir, stage)
-    policy_params, w = _policy_at(run_dir, agent, policy_params, weights)
+    policy_params, w = policy_at(run_dir, agent, policy_params, weights)
     summary = evaluate(params, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
-    summary["run"] = _run_meta(run_dir, cfg)
+    summary["run"] = run_meta(run_dir, cfg)
     summary["seeds"] = list(cfg.seeds)
     if w is not None:
         summary["preference"] = [float(x) for x in w]
@@ -100,14 +100,14 @@ def evaluate_perturbed_run(run_dir: str | Path, episodes: int = 100, *, stage: s
     [{"name", "env", "summary"}], "run"}`` (the same starts, goals and mover phases in each)."""
     check_episodes(episodes)
     cfg, agent, policy_params, params = policy_on_stage(run_dir, stage)
-    policy_params, w = _policy_at(run_dir, agent, policy_params, weights)
+    policy_params, w = policy_at(run_dir, agent, policy_params, weights)
     conditions = []
     for name, change in perturbations():
         p = dataclasses.replace(params, **change)
         summary = evaluate(p, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
         summary["suite"].update({k: getattr(p, k) for k in PERTURBATIONS})
         conditions.append({"name": name, "env": change, "summary": summary})
-    out = {"run": _run_meta(run_dir, cfg), "seeds": list(cfg.seeds), "conditions": conditions}
+    out = {"run": run_meta(run_dir, cfg), "seeds": list(cfg.seeds), "conditions": conditions}
     if w is not None:
         out["preference"] = [float(x) for x in w]
     if json_out is not None:
@@ -153,7 +153,7 @@ def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = 
                               f"a Pareto evaluation needs {', '.join(multi_objective_names())}")
     check_suite_size(len(w), len(cfg.seeds), episodes, "the front")
     summary = evaluate_front(params, agent.greedy, policy_params, w, episodes, suite_seed)
-    summary["run"] = _run_meta(run_dir, cfg)
+    summary["run"] = run_meta(run_dir, cfg)
     summary["seeds"] = list(cfg.seeds)
     if grid is not None:
         summary["suite"]["grid_partitions"] = int(grid)
@@ -179,7 +179,7 @@ def render_run(run_dir: str | Path, out: str | Path, episodes: int = 3, *, seed_
     if not 0 <= seed_index < len(cfg.seeds):
         raise ValueError(f"seed_index must be in [0, {len(cfg.seeds)}) (the run has seeds {list(cfg.seeds)}); "
                          f"got {seed_index}")
-    policy_params, _ = _policy_at(run_dir, agent, policy_params, weights)
+    policy_params, _ = policy_at(run_dir, agent, policy_params, weights)
     one = jax.tree.map(lambda x: x[seed_index], policy_params)
     act = jax.jit(agent.greedy)
     e = cfg.env

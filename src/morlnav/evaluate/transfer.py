@@ -23,7 +23,7 @@ from rich.table import Table
 from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES
 from morlnav.envs.registration import ENGINES
 from morlnav.evaluate.external import INT_FIELDS, play_episode
-from morlnav.evaluate.run import _policy_at, _run_meta, policy_on_stage
+from morlnav.evaluate.run import policy_at, policy_on_stage, run_meta
 from morlnav.evaluate.suite import (
     EPISODE_FIELDS,
     METRIC_KEYS,
@@ -115,7 +115,7 @@ def evaluate_transfer_run(run_dir: str | Path, episodes: int = 100, *, stage: st
         named = [(None if weights is None else "given", weights)]
     else:
         named = [(p, NAMED_PREFERENCES[p]) for p in COMPARE_PREFERENCES]
-    prepared = [(name, *_policy_at(run_dir, agent, policy_params, w)) for name, w in named]
+    prepared = [(name, *policy_at(run_dir, agent, policy_params, w)) for name, w in named]
     env = MuJoCoNavEnv(stage or cfg.env.stage, robot=robot, **env_kwargs(cfg.env))
     comparisons = []
     try:
@@ -135,7 +135,7 @@ def evaluate_transfer_run(run_dir: str | Path, episodes: int = 100, *, stage: st
                                 "steps": {"mujoco": int(rows["steps"].sum())}})
     finally:
         env.close()
-    out = {"run": _run_meta(run_dir, cfg), "seeds": list(cfg.seeds), "robot": robot, "comparisons": comparisons}
+    out = {"run": run_meta(run_dir, cfg), "seeds": list(cfg.seeds), "robot": robot, "comparisons": comparisons}
     if json_out is not None:
         write_json(out, json_out)
     return out
