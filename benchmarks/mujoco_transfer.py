@@ -33,11 +33,11 @@ from morlnav.sim.outcomes import SUCCESS
 
 def _label(result: dict, comparison: dict) -> str:
     run = result["run"]
-    name = f"{run['algo']} {Path(run['dir']).name}"
+    name = f"{run['algo']} {Path(run['dir']).name}" + ("" if result["robot"] == "burger" else f" ({result['robot']})")
     return name + (f" @ {comparison['preference']}" if comparison["preference"] else "")
 
 
-def evaluate_runs(runs, episodes, preferences, out: Path) -> list[dict]:
+def evaluate_runs(runs, episodes, preferences, out: Path, reuse: bool = False, robot: str = "burger") -> list[dict]:
     results = []
     for run in runs:
         for pref in preferences:
@@ -46,10 +46,13 @@ def evaluate_runs(runs, episodes, preferences, out: Path) -> list[dict]:
             if not multi and pref != preferences[0]:
                 continue
             weights = NAMED_PREFERENCES[pref] if multi else None
+            name = Path(run).name + (f"_{pref}" if multi else "") + ("" if robot == "burger" else f"_{robot}")
+            if reuse and (out / f"{name}.json").is_file():  # written by an earlier run of this script
+                results.append(json.loads((out / f"{name}.json").read_text()))
+                continue
             t0 = time.perf_counter()
-            result = evaluate_transfer_run(run, episodes, weights=weights)
+            result = evaluate_transfer_run(run, episodes, weights=weights, robot=robot)
             result["comparisons"][0]["preference"] = pref if multi else None
-            name = Path(run).name + (f"_{pref}" if multi else "")
             (out / f"{name}.json").write_text(json.dumps(result))
             results.append(result)
             c = result["comparisons"][0]
@@ -102,7 +105,7 @@ def _trajectory(env, act, key):
         path.append(env.unwrapped.state_dict()["pos"].copy())
         if terminated or truncated:
             break
-    return np.asarray(path), info["outcome"]
+    return np.asarray(path), info["outcome"], env.unwrapped.mover_positions()
 
 
 def figure(results: list[dict], out_png: Path, episodes: int) -> None:
@@ -149,9 +152,13 @@ def figure(results: list[dict], out_png: Path, episodes: int) -> None:
         for cx, cy, hx, hy in np.asarray(params.boxes):
             ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.6"))
         for name, color in (("kinematic", "tab:blue"), ("MuJoCo", "tab:red")):
-            path, outcome = _trajectory(envs[name], act, keys[i])
-            ax.plot(path[:, 0], path[:, 1], color=color, lw=1.5, label=f"{name}: {outcome.lower()} ({len(path) - 1})")
+            path, outcome, movers = _trajectory(envs[name], act, keys[i])
+            ax.plot(path[:, 0], path[:, 1], color=color, lw=1.5,
+                    label=f"{name}: {outcome.lower()} ({len(path) - 1} steps)")
             ax.plot(*path[-1], "x", color=color, ms=8)
+            if name == "MuJoCo":  # the movers when the MuJoCo episode ended
+                for (mx, my), radius in zip(movers, np.asarray(params.mover_radius), strict=True):
+                    ax.add_patch(plt.Circle((mx, my), radius, fill=False, color=color, ls="--", lw=1))
         goal = envs["kinematic"].state_dict()["goal"]
         ax.add_patch(plt.Circle(goal, params.goal_threshold, color="tab:green", alpha=0.4))
         ax.plot(*path[0], "ko", ms=5)
@@ -161,7 +168,8 @@ def figure(results: list[dict], out_png: Path, episodes: int) -> None:
         ax.set_title(f"episode {i}", fontsize=10)
         ax.legend(fontsize=7, loc="lower left")
     fig.suptitle(f"{r['run']['algo']} ({Path(run).name}, seed {r['seeds'][s]}): suite episodes won in the kinematic "
-                 f"world, lost in MuJoCo ({len(lost)} of {episodes})", fontsize=10)
+                 f"world, lost in MuJoCo ({len(lost)} of {episodes}); dashed: the movers when the MuJoCo episode "
+                 "ended", fontsize=10)
     fig.tight_layout()
     out_png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_png, dpi=110)
@@ -177,9 +185,11 @@ def main():
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--speed", action="store_true")
     ap.add_argument("--figure", type=Path)
+    ap.add_argument("--reuse", action="store_true", help="read the JSON of a run already in --out")
+    ap.add_argument("--robot", default="burger", help="burger or idealised")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    results = evaluate_runs(args.runs, args.episodes, args.preferences.split(","), args.out)
+    results = evaluate_runs(args.runs, args.episodes, args.preferences.split(","), args.out, args.reuse, args.robot)
     print_table(results)
     if args.speed:
         speed()
