@@ -105,7 +105,7 @@ def test_a_predict_model_gets_the_same_numbers_and_the_same_summary(td3_b, tmp_p
         if a["mean"] is not None:
             assert a["mean"] == pytest.approx(b["mean"], rel=1e-4, abs=1e-4), key
     assert summary["policy"] == {"kind": "predict", "type": f"{Model.__module__}.Model", "env_id": "morlnav/StageB-v0",
-                                 "discrete": False}
+                                 "discrete": False, "engine": "jax"}
     assert json.loads(out.read_text()) == json.loads(json.dumps(summary))  # NaN-free, as written
     text = Console(width=200, record=True)
     text.print(suite.format_table(summary))
