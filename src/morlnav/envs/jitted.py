@@ -74,20 +74,22 @@ def unflatten_state(flat, params: EnvParams) -> core.EnvState:
     )
 
 
-def _bits(key):
-    # Key words as exact float32 halves (16 bits each): a bit-cast could meet NaN patterns.
+def key_to_bits(key):
+    """A key's words as exact float32 halves (16 bits each): a bit-cast could meet NaN patterns."""
     data = jax.random.key_data(key)
     return jnp.concatenate([data & 0xFFFF, data >> 16]).astype(jnp.float32)
 
 
-def _pack(key, state, obs, reward, terminated, truncated, info):
+def pack_output(key, state, obs, reward, terminated, truncated, info):
+    """The flat output of a reset or a step (the layout of the module docstring)."""
     scalars = jnp.stack([reward, terminated.astype(jnp.float32), truncated.astype(jnp.float32)]
                         + [jnp.asarray(info[k], jnp.float32) for k in INFO_FIELDS])
-    return jnp.concatenate([_bits(key), flatten_state(state), obs, scalars,
+    return jnp.concatenate([key_to_bits(key), flatten_state(state), obs, scalars,
                             info["reward_components"]])
 
 
-def _unkey(key_bits):
+def unkey(key_bits):
+    """The key of a float32 key encoding (:func:`key_to_bits`'s inverse)."""
     words = key_bits.astype(jnp.uint32)
     n = words.shape[0] // 2
     return jax.random.wrap_key_data(words[:n] | (words[n:] << 16), impl=PRNG_IMPL)
@@ -111,28 +113,28 @@ def key_bits_from_data(data) -> np.ndarray:
 
 
 def _reset_flat(params: EnvParams, key_bits):
-    key, sub = jax.random.split(_unkey(key_bits))
+    key, sub = jax.random.split(unkey(key_bits))
     obs, state = core.reset(sub, params)
     info = core.reset_info(params, state)
     zero = jnp.array(False)
-    return _pack(key, state, obs, jnp.float32(0.0), zero, zero, info)
+    return pack_output(key, state, obs, jnp.float32(0.0), zero, zero, info)
 
 
 def _step_flat(params: EnvParams, key_bits, flat_state, action):
-    key, sub = jax.random.split(_unkey(key_bits))
+    key, sub = jax.random.split(unkey(key_bits))
     state = unflatten_state(flat_state, params)
     obs, new_state, reward, terminated, truncated, info = core.step(sub, state, action, params)
-    return _pack(key, new_state, obs, reward, terminated, truncated, info)
+    return pack_output(key, new_state, obs, reward, terminated, truncated, info)
 
 
 def _episode_reset_flat(params: EnvParams, episode_key_bits):
     """The reset of an episode key (the suite's scheme): ``core.reset`` on the first half of
     its split; the second half, the episode's noise key, is handed back."""
-    k_reset, k_noise = jax.random.split(_unkey(episode_key_bits))
+    k_reset, k_noise = jax.random.split(unkey(episode_key_bits))
     obs, state = core.reset(k_reset, params)
     info = core.reset_info(params, state)
     zero = jnp.array(False)
-    return _pack(k_noise, state, obs, jnp.float32(0.0), zero, zero, info)
+    return pack_output(k_noise, state, obs, jnp.float32(0.0), zero, zero, info)
 
 
 def _episode_step_packed(params: EnvParams, packed):
@@ -141,21 +143,21 @@ def _episode_step_packed(params: EnvParams, packed):
     handed back unchanged."""
     k = key_size()
     s = state_size(params)
-    noise_key = _unkey(packed[:k])
+    noise_key = unkey(packed[:k])
     state = unflatten_state(packed[k:k + s], params)
     sub = jax.random.fold_in(noise_key, state.steps.astype(jnp.uint32))
     obs, new_state, reward, terminated, truncated, info = core.step(sub, state, packed[k + s:k + s + 2], params)
-    return _pack(noise_key, new_state, obs, reward, terminated, truncated, info)
+    return pack_output(noise_key, new_state, obs, reward, terminated, truncated, info)
 
 
 def _observe_flat(params: EnvParams, key_bits, flat_state):
     """Observation and info of an explicitly built state (reset with options)."""
-    key, sub = jax.random.split(_unkey(key_bits))
+    key, sub = jax.random.split(unkey(key_bits))
     state = unflatten_state(flat_state, params)
     obs = core.observation(sub, params, state)
     info = core.reset_info(params, state)
     zero = jnp.array(False)
-    return _pack(key, state, obs, jnp.float32(0.0), zero, zero, info)
+    return pack_output(key, state, obs, jnp.float32(0.0), zero, zero, info)
 
 
 def _step_packed(params: EnvParams, packed):

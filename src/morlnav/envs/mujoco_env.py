@@ -70,26 +70,26 @@ def robot_model(robot) -> RobotModel:
 def _reset_state(params: EnvParams, key_bits, episode: bool):
     """key_out(K) | state(S) | obs_key(K): the kinematic reset before its observation."""
     if episode:  # the suite's scheme: the reset from the first half, the noise key handed back
-        sub, key = jax.random.split(jitted._unkey(key_bits))
+        sub, key = jax.random.split(jitted.unkey(key_bits))
     else:  # the chain: the first half goes on
-        key, sub = jax.random.split(jitted._unkey(key_bits))
+        key, sub = jax.random.split(jitted.unkey(key_bits))
     state, _, k_obs = core.reset_state(sub, params)
-    return jnp.concatenate([jitted._bits(key), jitted.flatten_state(state), jitted._bits(k_obs)])
+    return jnp.concatenate([jitted.key_to_bits(key), jitted.flatten_state(state), jitted.key_to_bits(k_obs)])
 
 
 def _split_chain(key_bits):
     """key_out(K) | obs_key(K) of one split (the observation of a state built from options)."""
-    key, sub = jax.random.split(jitted._unkey(key_bits))
-    return jnp.concatenate([jitted._bits(key), jitted._bits(sub)])
+    key, sub = jax.random.split(jitted.unkey(key_bits))
+    return jnp.concatenate([jitted.key_to_bits(key), jitted.key_to_bits(sub)])
 
 
 def _observe(params: EnvParams, packed):
     """key_out(K) | obs_key(K) | state(S) | distances(B) -> the flat output of a reset."""
     k, s = jitted.key_size(), jitted.state_size(params)
     state = jitted.unflatten_state(packed[2 * k:2 * k + s], params)
-    obs, state = core.observe(jitted._unkey(packed[k:2 * k]), params, state, None, packed[2 * k + s:])
+    obs, state = core.observe(jitted.unkey(packed[k:2 * k]), params, state, None, packed[2 * k + s:])
     zero = jnp.array(False)
-    return jitted._pack(jitted._unkey(packed[:k]), state, obs, jnp.float32(0.0), zero, zero,
+    return jitted.pack_output(jitted.unkey(packed[:k]), state, obs, jnp.float32(0.0), zero, zero,
                         core.reset_info(params, state))
 
 
@@ -119,14 +119,14 @@ def _finish(params: EnvParams, packed, episode: bool, physics_steps: int):
     hs = packed[o + 3 * p:o + 4 * p]
     distances = packed[o + 4 * p:o + 4 * p + b]
     if episode:  # noise of step t from fold_in(noise key, t); the key handed back unchanged
-        key = jitted._unkey(key_bits)
+        key = jitted.unkey(key_bits)
         sub = jax.random.fold_in(key, state.steps.astype(jnp.uint32))
     else:
-        key, sub = jax.random.split(jitted._unkey(key_bits))
+        key, sub = jax.random.split(jitted.unkey(key_bits))
     stop = core.stop_point(params, state, positions, headings, hs)
     obs, new_state, reward, terminated, truncated, info = core.conclude(sub, params, state, a, v, omega, pending,
                                                                         stop, distances)
-    out = jitted._pack(key, new_state, obs, reward, terminated, truncated, info)
+    out = jitted.pack_output(key, new_state, obs, reward, terminated, truncated, info)
     return jnp.concatenate([stop.index.astype(jnp.float32)[None], out])
 
 
