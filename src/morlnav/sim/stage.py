@@ -199,23 +199,34 @@ def stage_from_dict(data, source: str = "<memory>") -> Stage:
 
 
 def _segment_box_distance(p, q, box: Box) -> float:
-    """Distance from the segment ``p``-``q`` to an axis-aligned box (0 when they meet): the
-    distance to a convex set is convex along the segment, so a golden-section search finds
-    its minimum."""
-    c, h = np.asarray(box.center), np.asarray(box.half_size)
+    """Exact distance from the segment ``p``-``q`` to an axis-aligned box: 0 when the segment
+    meets it (slab clipping), else the smallest distance from a segment end to the box or
+    from a box corner to the segment (two disjoint convex polygons are nearest at a vertex)."""
+    p, q = np.asarray(p, np.float64), np.asarray(q, np.float64)
+    c, h = np.asarray(box.center, np.float64), np.asarray(box.half_size, np.float64)
+    d = q - p
+    lo, hi = 0.0, 1.0
+    for axis in range(2):
+        a, b = c[axis] - h[axis] - p[axis], c[axis] + h[axis] - p[axis]
+        if d[axis] == 0.0:
+            if a > 0.0 or b < 0.0:
+                lo, hi = 1.0, 0.0  # parallel to the slab and outside it
+                break
+            continue
+        t1, t2 = sorted((a / d[axis], b / d[axis]))
+        lo, hi = max(lo, t1), min(hi, t2)
+    if lo <= hi:
+        return 0.0
 
-    def dist(u):
-        d = np.abs(p + u * (q - p) - c) - h
-        return float(np.linalg.norm(np.maximum(d, 0.0)))
+    def point_box(x):
+        return float(np.linalg.norm(np.maximum(np.abs(x - c) - h, 0.0)))
 
-    lo, hi, g = 0.0, 1.0, (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(60):
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        if dist(a) <= dist(b):
-            hi = b
-        else:
-            lo = a
-    return min(dist(0.0), dist(1.0), dist(0.5 * (lo + hi)))
+    def point_segment(x):
+        u = 0.0 if not d.any() else float(np.clip(np.dot(x - p, d) / np.dot(d, d), 0.0, 1.0))
+        return float(np.linalg.norm(x - (p + u * d)))
+
+    corners = [c + h * np.array([sx, sy]) for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]
+    return min(point_box(p), point_box(q), *(point_segment(x) for x in corners))
 
 
 def _check_overlaps(boxes: list[Box], movers: list[Mover], src: str) -> None:
