@@ -134,13 +134,9 @@ def mover_positions(stage: Stage, phase, time) -> np.ndarray:
     the kinematic world's :func:`morlnav.sim.core.mover_positions`: linear between
     keyframes, looping)."""
     times = np.asarray(time, np.float64)
-    out = np.zeros(times.shape + (len(stage.movers), 2))
-    for i, m in enumerate(stage.movers):
-        kf = np.asarray(m.keyframes, np.float64)
-        tau = (float(phase[i]) + times) % m.period
-        out[..., i, 0] = np.interp(tau, kf[:, 0], kf[:, 1])
-        out[..., i, 1] = np.interp(tau, kf[:, 0], kf[:, 2])
-    return out
+    if not stage.movers:
+        return np.zeros(times.shape + (0, 2))
+    return np.stack([m.positions(float(phase[i]) + times) for i, m in enumerate(stage.movers)], axis=-2)
 
 
 def headings(quaternions) -> np.ndarray:

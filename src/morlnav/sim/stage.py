@@ -60,9 +60,15 @@ class Mover:
 
     def position(self, t: float) -> tuple[float, float]:
         """Centre at time ``t`` (seconds on the mover's own clock), in NumPy."""
+        x, y = self.positions(float(t))
+        return float(x), float(y)
+
+    def positions(self, t) -> np.ndarray:
+        """Centres ``(..., 2)`` at the times ``t`` (any shape; the mover's own clock): linear
+        between keyframes, looping."""
         kf = np.asarray(self.keyframes, dtype=np.float64)
-        tau = float(t) % self.period
-        return float(np.interp(tau, kf[:, 0], kf[:, 1])), float(np.interp(tau, kf[:, 0], kf[:, 2]))
+        tau = np.asarray(t, np.float64) % self.period
+        return np.stack([np.interp(tau, kf[:, 0], kf[:, 1]), np.interp(tau, kf[:, 0], kf[:, 2])], axis=-1)
 
 
 @dataclass(frozen=True)
