@@ -26,6 +26,7 @@ import jax
 import numpy as np
 
 from morlnav.agents.preferences import NAMED_PREFERENCES
+from morlnav.api import read_config
 from morlnav.evaluate.suite import format_mean_ci, suite_keys
 from morlnav.evaluate.transfer import evaluate_transfer_run
 from morlnav.sim.outcomes import SUCCESS
@@ -41,8 +42,7 @@ def evaluate_runs(runs, episodes, preferences, out: Path, reuse: bool = False, r
     results = []
     for run in runs:
         for pref in preferences:
-            cfg_path = Path(run) / "config.yaml"
-            multi = "relabel_weights" in cfg_path.read_text()
+            multi = read_config(run).multi_objective
             if not multi and pref != preferences[0]:
                 continue
             weights = NAMED_PREFERENCES[pref] if multi else None

@@ -296,8 +296,10 @@ def eval_(
         _fail("--weights and --weights-grid exclude each other: one preference, or a grid of them")
     if perturb and weights_grid is not None:
         _fail("--perturb evaluates one policy (one preference), not a front: drop --weights-grid")
-    if engine not in ("jax", "mujoco"):
-        _fail(f"--engine must be jax or mujoco; got {engine!r}")
+    from morlnav.envs.registration import ENGINES
+
+    if engine not in ENGINES:
+        _fail(f"--engine must be {' or '.join(ENGINES)}; got {engine!r}")
     if engine == "mujoco":
         from morlnav.envs.mujoco_env import ROBOTS
 

@@ -90,7 +90,7 @@ def _observe(params: EnvParams, packed):
     obs, state = core.observe(jitted.unkey(packed[k:2 * k]), params, state, None, packed[2 * k + s:])
     zero = jnp.array(False)
     return jitted.pack_output(jitted.unkey(packed[:k]), state, obs, jnp.float32(0.0), zero, zero,
-                        core.reset_info(params, state))
+                              core.reset_info(params, state))
 
 
 def _command(params: EnvParams, packed):
@@ -184,7 +184,7 @@ class MuJoCoNavEnv(NavEnv):
         key_bits = self._noise_bits if episode else self._key_bits
         flat = self._flat_state
         cmd = np.asarray(_command_jit(p, np.concatenate([flat, a]).astype(np.float32)))
-        start_time = float(flat[6 + p.n_movers])
+        start_time = float(jitted.unflatten_state(flat, p).time)
         self.world.time = start_time
         trace = self.world.drive(float(cmd[2]), float(cmd[3]), self.physics_steps * self.world.model.opt.timestep)
         head = np.concatenate([key_bits, flat, cmd, trace.positions.reshape(-1), trace.headings, trace.h])

@@ -188,6 +188,13 @@ def play_episode(env: gym.Env, act: Callable, discrete: bool, key, episode: int)
     return episode_metrics(base.params, state, stats, motion, OUTCOME_NAMES.index(info["outcome"]))
 
 
+def episode_rows(results: list[list[dict]]) -> dict[str, np.ndarray]:
+    """:func:`play_episode`'s results, ``results[seed][episode]``, as
+    :func:`~morlnav.evaluate.suite.run_suite`'s ``{field: (S, E) array}``."""
+    return {k: np.asarray([[r[k] for r in seed] for seed in results], np.int32 if k in INT_FIELDS else np.float32)
+            for k in EPISODE_FIELDS}
+
+
 def run_policy_suite(policy, stage: str | Path = "B", episodes: int = 100, *, discrete: bool | None = None,
                      suite_seed: int | None = None, env_kwargs: dict | None = None,
                      engine: str = "jax") -> dict[str, np.ndarray]:
@@ -216,8 +223,7 @@ def _run(policy, stage, episodes, discrete, suite_seed, env_kwargs, engine="jax"
         results = [play_episode(env, act, discrete, keys[i], i) for i in range(episodes)]
     finally:
         env.close()
-    rows = {k: np.asarray([[r[k] for r in results]], np.int32 if k in INT_FIELDS else np.float32)
-            for k in EPISODE_FIELDS}
+    rows = episode_rows([results])
     meta = suite_meta(params, episodes, suite_seed)
     about = {"kind": kind, "type": f"{type(policy).__module__}.{type(policy).__qualname__}",
              "env_id": env.spec.id if env.spec is not None else None, "discrete": discrete,
@@ -280,5 +286,5 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
     return summary
 
 
-__all__ = ["ENV_SETTINGS", "evaluate_policy", "make_suite_env", "play_episode", "policy_function",
+__all__ = ["ENV_SETTINGS", "episode_rows", "evaluate_policy", "make_suite_env", "play_episode", "policy_function",
            "run_policy_suite"]

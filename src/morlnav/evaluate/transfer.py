@@ -22,10 +22,9 @@ from rich.table import Table
 
 from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES
 from morlnav.envs.registration import ENGINES
-from morlnav.evaluate.external import INT_FIELDS, play_episode
+from morlnav.evaluate.external import episode_rows, play_episode
 from morlnav.evaluate.run import policy_at, policy_on_stage, run_meta
 from morlnav.evaluate.suite import (
-    EPISODE_FIELDS,
     METRIC_KEYS,
     check_episodes,
     format_mean_ci,
@@ -74,8 +73,7 @@ def mujoco_suite(env, apply_fn, policy_params, episodes: int, suite_seed: int | 
         one = jax.tree.map(lambda x, s=s: x[s], policy_params)
         rows.append([play_episode(env, lambda obs, one=one: np.asarray(act(one, obs)), False, keys[i], i)
                      for i in range(episodes)])
-    return {k: np.asarray([[r[k] for r in seed_rows] for seed_rows in rows],
-                          np.int32 if k in INT_FIELDS else np.float32) for k in EPISODE_FIELDS}
+    return episode_rows(rows)
 
 
 def gap(jax_summary: dict, mujoco_summary: dict) -> dict:
