@@ -22,6 +22,7 @@ from typer.testing import CliRunner
 
 from morlnav import api
 from morlnav.cli.main import app
+from morlnav.evaluate.statistics import iqm_ci
 from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
 from morlnav.experiment.cells import read_progress
 from morlnav.runs.config import ConfigError
@@ -61,7 +62,7 @@ def test_shipped_paper_grids():
     paper = load_spec("paper")
     assert [c.name for c in paper.cells] == ["dqn_A_tuned", "dqn_B_tuned", "ddpg_A_tuned", "ddpg_B_tuned",
                                              "td3_A_tuned", "td3_B_tuned"]
-    assert all(c.config.episodes == 4000 and c.config.seeds == (0, 1, 2) for c in paper.cells)
+    assert all(c.config.episodes == 4000 and c.config.seeds == (0, 1, 2, 3, 4) for c in paper.cells)
     assert {c.config.preset for c in load_spec("paper-reference").cells} == {"reference"}
     morl = load_spec("paper-morl")
     assert len(morl.cells) == 12 and {"mo-td3_B_tuned", "envelope-dqn_A_tuned"} <= {c.name for c in morl.cells}
@@ -352,7 +353,8 @@ def test_report_has_every_figure_and_table(report):
     for title in ("The grid", "Reward during training (the paper's Figs. 5–6)",
                   "Training per cell (the paper's Fig. 7)", "The four best episodes beside the paper's",
                   "Suite results", "Training cost",
-                  "The paper's findings, checked", "Single- against multi-objective agents, stage empty"):
+                  "The paper's findings, checked", "Single- against multi-objective agents, stage empty",
+                  "Success over the stages", "success IQM [95% CI]"):
         assert title in md
     for finding in ("DDPG > TD3 > DQN in best reward on both stages", "stage B scores higher than stage A",
                     "collisions stay frequent for all three", "TD3's curve is the most stable"):
@@ -361,11 +363,15 @@ def test_report_has_every_figure_and_table(report):
         assert f"(figures/{png})" in md
     assert "mo-td3_empty_tuned @ safety" in md and "mo-td3_empty_tuned @ speed" in md
     tex = (folder / "results.tex").read_text()
-    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 6
+    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 7
     assert "\\toprule" in tex and "td3\\_empty\\_tuned" in tex and "$\\pm$" in tex
     results = json.loads((folder / "results.json").read_text())
     assert set(results["cells"]) == {"dqn_empty_tuned", "td3_empty_tuned", "mo-td3_empty_tuned"}
     assert results["cells"]["td3_empty_tuned"]["episodes"] == 6
+    # the IQM columns are the IQM of the per-seed suite scores, pooled per algorithm over its stages
+    per_seed = json.loads((out / "td3_empty_tuned" / "eval.json").read_text())["per_seed"]["success_rate"]
+    assert results["cells"]["td3_empty_tuned"]["suite_iqm"]["success_rate"] == iqm_ci(per_seed)
+    assert results["pooled_success"]["td3 (tuned)"] == {"stages": ["empty"], "seeds": 2, **iqm_ci([per_seed])}
     # the evaluations are cached beside the runs and reused while the checkpoint is the same
     cache = out / "td3_empty_tuned" / "eval.json"
     stamp = cache.stat().st_mtime_ns

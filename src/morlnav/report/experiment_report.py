@@ -11,7 +11,9 @@ newest checkpoint is another one. The report folder gets:
 
 Contents: the grid, the paper's Figs. 5-6 per stage (reward per 100 episodes, band over
 seeds), Fig. 7's panel per cell, the four best episodes beside the paper's, the suite table
-(mean ± 95% CI over seeds), wall-clock and environment steps per cell, the paper's four
+(mean ± 95% CI over seeds, and the interquartile mean with its stratified-bootstrap
+interval: :mod:`morlnav.evaluate.statistics`), each algorithm's success pooled over its
+stages, wall-clock and environment steps per cell, the paper's four
 findings checked one by one, and for multi-objective cells the comparison with the
 single-objective agents and the front with them on it.
 """
@@ -28,6 +30,7 @@ import numpy as np
 from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES
 from morlnav.evaluate.compare import COLUMNS as COMPARE_COLUMNS
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.evaluate.statistics import format_iqm_ci, iqm_ci
 from morlnav.evaluate.suite import check_episodes, format_mean_ci
 from morlnav.experiment.cells import latest_record
 from morlnav.experiment.directory import read_experiment
@@ -260,13 +263,21 @@ def _mean_ci_cells(summary: dict, columns) -> list[str]:
 
 
 TRANSFER_COLUMNS = ("success in MuJoCo", "transfer gap")
+IQM_COLUMNS = (("success_rate", "success IQM [95% CI]"), ("collision_rate", "collisions IQM [95% CI]"))
+
+
+def cell_iqm(summary: dict, key: str) -> dict:
+    """The IQM over seeds of a suite metric and its bootstrap interval."""
+    return iqm_ci(summary["per_seed"][key])
 
 
 def _suite_table(cells: list[_CellResults], episodes: int, transfer: bool = False) -> Table:
-    rows = [[c.name, *_mean_ci_cells(c.eval, SUITE_COLUMNS)] for c in cells]
+    rows = [[c.name, *_mean_ci_cells(c.eval, SUITE_COLUMNS),
+             *(format_iqm_ci(cell_iqm(c.eval, k), percent=True) for k, _ in IQM_COLUMNS)] for c in cells]
     note = (f"{episodes} suite episodes per seed on the cell's stage, greedy policy (multi-objective cells at the "
-            "balanced preference); mean ± 95% CI over seeds (Student t).")
-    columns = ["cell", *(label for _, label, _ in SUITE_COLUMNS)]
+            "balanced preference); mean ± 95% CI over seeds (Student t); IQM: the interquartile mean over seeds "
+            "with its 95% percentile interval from a bootstrap over seeds (Agarwal et al. 2021).")
+    columns = ["cell", *(label for _, label, _ in SUITE_COLUMNS), *(label for _, label in IQM_COLUMNS)]
     if transfer:
         for row, c in zip(rows, cells, strict=True):
             comparison = c.transfer["comparisons"][0]
@@ -276,6 +287,26 @@ def _suite_table(cells: list[_CellResults], episodes: int, transfer: bool = Fals
         note += (" Transfer: the same episodes in MuJoCo with a wheeled TurtleBot3 Burger (morlnav eval --engine "
                  "mujoco); the gap is MuJoCo's success minus the kinematic world's, per seed (paired).")
     return Table("Suite results", columns, rows, "suite", note)
+
+
+def pooled_success(cells: list[_CellResults]) -> dict[str, dict]:
+    """Per algorithm and preset: the IQM of the per-seed suite success pooled over its stages,
+    with the stratified-bootstrap interval (seeds resampled within each stage)."""
+    groups: dict[str, list[_CellResults]] = {}
+    for c in cells:
+        groups.setdefault(f"{c.algo} ({c.cfg.preset})", []).append(c)
+    return {name: {"stages": [c.stage for c in group], "seeds": sum(len(c.cfg.seeds) for c in group),
+                   **iqm_ci([c.eval["per_seed"]["success_rate"] for c in group])}
+            for name, group in groups.items()}
+
+
+def _pooled_table(cells: list[_CellResults]) -> Table:
+    rows = [[name, ", ".join(g["stages"]), str(g["seeds"]), format_iqm_ci(g, percent=True)]
+            for name, g in pooled_success(cells).items()]
+    return Table("Success over the stages", ["algorithm", "stages", "runs", "success IQM [95% CI]"], rows, "pooled",
+                 "Each run (seed x stage) one score, its suite success; the interquartile mean of them with a "
+                 "stratified bootstrap's 95% percentile interval (seeds resampled within each stage; rliable's "
+                 "method).", align="llrr")
 
 
 def _wallclock_table(cells: list[_CellResults]) -> Table:
@@ -377,7 +408,8 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     sections.append(panels)
     if single:
         sections.append(Section("The four best episodes").add(_best_table(single)))
-    sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes, transfer)))
+    sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes, transfer))
+                    .add(_pooled_table(cells)))
     sections.append(Section("Training cost").add(_wallclock_table(cells)))
     checked = Section("The paper's findings, checked").add(_findings_table(found))
     for f in found:
@@ -396,11 +428,13 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
         intro.append("Not trained yet: " + ", ".join(c.name for c in exp.cells if c not in trained) + ".")
     paths = write_document(out, title, intro, sections, f"{title}: tables ({when})")
     paths.append(write_json({"experiment": exp.name, "episodes": episodes, "findings": found,
+                             "pooled_success": pooled_success(cells),
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),
                                                 "stability": stability(c.run),
                                                 "suite": c.eval["across_seeds"],
+                                                "suite_iqm": {k: cell_iqm(c.eval, k) for k, _ in IQM_COLUMNS},
                                                 **({"transfer": _transfer_json(c)} if transfer else {})}
                                        for c in cells}},
                             out / "results.json"))
