@@ -36,7 +36,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "morlnav"
 # settings (writers, typed settings) below them all, physics (the stages in MuJoCo) and render (pictures)
 # between sim and envs.
 LAYERS = {"files": 0, "settings": 0, "sim": 1, "physics": 1.2, "render": 1.5, "envs": 2, "agents": 3, "runs": 4,
-          "train": 5, "evaluate": 5, "experiment": 5.5, "deploy": 5.5, "report": 6, "api": 7, "cli": 8}
+          "train": 5, "evaluate": 5, "experiment": 5.5, "deploy": 5.5, "tune": 5.7, "report": 6, "api": 7, "cli": 8}
 ROOT_LAYER = 2.5  # morlnav/__init__.py: the envs' face (registers the ids)
 
 

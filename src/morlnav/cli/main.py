@@ -5,7 +5,8 @@ Commands: ``demo`` (train, evaluate and plot in a few minutes), ``train``, ``eva
 ``ros2 episode`` / ``ros1 episode`` (an exported policy on a ROS graph),
 ``compare`` and ``pareto`` (multi-objective against single-objective agents), ``plot``,
 ``experiment`` (a grid of runs, e.g. the paper's comparison, on a process pool or Ray) and
-``report`` (its report), ``render`` (record episodes of a scripted policy to a GIF or MP4)
+``report`` (its report), ``tune`` (a hyperparameter study: Optuna over runs on the same
+backends), ``render`` (record episodes of a scripted policy to a GIF or MP4)
 and ``stages`` (list the shipped stages and draw each one).
 
 Every command checks its whole request before it writes, deletes or starts anything
@@ -447,20 +448,14 @@ def experiment(
         help="With --report: the transfer column (each cell's suite in MuJoCo; the mujoco extra).")] = False,
 ) -> None:
     """Train a grid of runs (the paper's comparison, or your own), resumable; then, with --report, the report."""
-    from morlnav.experiment import LocalBackend, RayBackend, load_spec, run_experiment
+    from morlnav.experiment import load_spec, run_experiment
 
-    if backend not in ("local", "ray"):
-        _fail(f"--backend must be local or ray, got {backend!r}")
-    if workers is not None and backend == "ray":
-        _fail("--workers is for --backend local; with ray, give --cpus-per-cell")
-    if backend != "ray" and (address is not None or cpus_per_cell != 1.0 or gpus_per_cell != 0.0):
-        _fail("--address, --cpus-per-cell and --gpus-per-cell are for --backend ray")
+    runner = _backend(backend, workers, address, cpus_per_cell, gpus_per_cell)
     if transfer:
         if not report:
             _fail("--transfer is a column of the report: give --report too")
         _check_transfer()
     grid = load_spec(spec)
-    runner = LocalBackend(workers) if backend == "local" else RayBackend(address, cpus_per_cell, gpus_per_cell)
     _check_folder(out, "--out")
     console = _console()
     try:
@@ -474,6 +469,75 @@ def experiment(
                   f"{len(results) - trained} finished earlier) in {escape(str(out))}")
     if report:
         _write_report(out, out / "report", console, transfer=transfer)
+
+
+def _backend(backend: str, workers: int | None, address: str | None, cpus_per_cell: float, gpus_per_cell: float):
+    """The experiment backend of ``--backend`` and its options (one-line errors)."""
+    from morlnav.experiment import LocalBackend, RayBackend
+
+    if backend not in ("local", "ray"):
+        _fail(f"--backend must be local or ray, got {backend!r}")
+    if workers is not None and backend == "ray":
+        _fail("--workers is for --backend local; with ray, give --cpus-per-cell")
+    if backend != "ray" and (address is not None or cpus_per_cell != 1.0 or gpus_per_cell != 0.0):
+        _fail("--address, --cpus-per-cell and --gpus-per-cell are for --backend ray")
+    return LocalBackend(workers) if backend == "local" else RayBackend(address, cpus_per_cell, gpus_per_cell)
+
+
+@app.command()
+def tune(
+    algo: Annotated[str, typer.Option(help=_algorithm_help())],
+    out: Annotated[Path, typer.Option(help="Study folder: study.db (Optuna, SQLite), trial_NNNN/ runs, trials.csv.")],
+    trials: Annotated[int, typer.Option(help="Trials the study holds when done (the same command again resumes "
+                                             "it; a larger number adds trials).")],
+    stage: Annotated[str, typer.Option(help="Shipped stage name or path to a stage YAML.")] = "B",
+    seeds: Annotated[int, typer.Option(help="Seeds per trial (0..K-1), trained together.")] = 3,
+    episodes: Annotated[int, typer.Option(help="Episodes per trial (per seed).")] = 4000,
+    checkpoints: Annotated[int, typer.Option(help="Suite evaluations per trial, evenly spaced; the median pruner "
+                                                  "may stop a trial at each but the last.")] = 4,
+    eval_episodes: Annotated[int, typer.Option(help="Suite episodes per seed at each checkpoint.")] = 100,
+    objective: Annotated[str, typer.Option(help="success (the suite's mean success over the seeds) or, for a "
+                                                "multi-objective algorithm, hypervolume (of its front).")] = "success",
+    space: Annotated[Path | None, typer.Option(help="Search space YAML (section.key: {low, high[, log]} or "
+                                                    "{choices: [...]}); default: the one shipped for --algo.")] = None,
+    preset: Annotated[str, typer.Option(help="The settings the trials start from: tuned or reference.")] = "tuned",
+    set_: Annotated[list[str] | None,
+                    typer.Option("--set", help="A setting fixed for every trial: key=value.")] = None,
+    startup: Annotated[int, typer.Option(help="Trials that end before the sampler models the space (random "
+                                              "until then) and before pruning starts.")] = 5,
+    sampler_seed: Annotated[int, typer.Option(help="Seed of the TPE sampler.")] = 0,
+    parallel: Annotated[int | None, typer.Option(help="Trials trained at once (default: local, one per CPU; "
+                                                      "ray, 1).")] = None,
+    backend: Annotated[str, typer.Option(help="local (a process pool on this machine) or ray.")] = "local",
+    address: Annotated[str | None, typer.Option(help="ray: HOST:PORT of a cluster (default: a Ray started "
+                                                     "here).")] = None,
+    cpus_per_cell: Annotated[float, typer.Option(help="ray: CPUs each trial's task asks for.")] = 1.0,
+    gpus_per_cell: Annotated[float, typer.Option(help="ray: GPUs each trial's task asks for.")] = 0.0,
+) -> None:
+    """Search an algorithm's settings (Optuna TPE, median pruning on the suite), resumable; prints the best as a
+    preset section."""
+    from morlnav.experiment.backends import available_cpus
+    from morlnav.runs.config import parse_set
+    from morlnav.tune import make_request, run_study, summary_lines
+
+    if trials < 1:
+        _fail(f"--trials must be >= 1, got {trials}")
+    if parallel is not None and parallel < 1:
+        _fail(f"--parallel must be >= 1, got {parallel}")
+    request = make_request(algo, stage, seeds=seeds, episodes=episodes, checkpoints=checkpoints,
+                           eval_episodes=eval_episodes, preset=preset, objective=objective, space=space,
+                           settings=parse_set(set_ or []), startup=startup, sampler_seed=sampler_seed)
+    parallel = parallel or (len(available_cpus()) if backend == "local" else 1)
+    runner = _backend(backend, parallel if backend == "local" else None, address, cpus_per_cell, gpus_per_cell)
+    console = _console()
+    try:
+        study = run_study(out, request, trials, backend=runner, parallel=parallel, console=console)
+    except KeyboardInterrupt:
+        typer.echo(f"stopped: the study and every completed segment are kept; run the same command again to "
+                   f"continue {out}", err=True)
+        raise typer.Exit(130) from None
+    for line in summary_lines(study, request):
+        console.print(escape(line), highlight=False)
 
 
 @app.command()

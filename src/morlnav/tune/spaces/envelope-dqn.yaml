@@ -1,0 +1,7 @@
+# Envelope MO-DQN's search space for `morlnav tune --algo envelope-dqn`.
+agent.lr: {low: 1.0e-4, high: 1.0e-3, log: true}
+agent.eps_decay: {choices: [0.9995, 0.9998, 0.9999]}
+agent.target_update_every: {choices: [250, 500, 1000, 2000]}
+agent.relabel_weights: {choices: [2, 4, 8]}
+agent.homotopy_steps: {choices: [20000, 100000, 300000]}
+agent.train_every: {choices: [2, 4, 8]}

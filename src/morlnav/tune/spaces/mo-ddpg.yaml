@@ -1,0 +1,8 @@
+# MO-DDPG's search space for `morlnav tune --algo mo-ddpg` (DDPG's, and the weights relabelled
+# per transition).
+agent.lr: {low: 3.0e-4, high: 3.0e-3, log: true}
+agent.actor_lr: {low: 3.0e-5, high: 1.0e-3, log: true}
+agent.tau: {low: 0.002, high: 0.02, log: true}
+agent.noise_sigma: {low: 0.05, high: 0.4}
+agent.relabel_weights: {choices: [1, 2, 4]}
+agent.train_every: {choices: [2, 4, 8]}

@@ -1,0 +1,404 @@
+"""A hyperparameter study: Optuna's TPE sampler and median pruning over trials that are runs.
+
+A trial is one run of ``seeds`` seeds (the K seeds trained together, as ``morlnav train
+--seeds`` does) with the preset's settings, the fixed ``--set`` ones and the values the
+sampler drew from the search space (:mod:`.space`). It is trained in ``checkpoints``
+segments on the experiment backends (the local process pool or Ray, each segment an
+experiment cell that resumes the trial's run); after each segment its newest policy is
+evaluated on the fixed suite (``eval_episodes`` per seed, no exploration noise) and the
+objective -- the suite's mean success over the seeds, or for a multi-objective algorithm
+optionally the front's hypervolume -- is reported to Optuna at that episode count. The
+median pruner stops a trial whose value is below the median of the finished trials' at the
+same episode count (once ``startup`` trials have finished). Floats are drawn to three
+significant digits, so the settings printed are the ones that ran.
+
+The folder::
+
+    DIR/study.db          the Optuna study (SQLite): resumable, and refused for another request
+    DIR/trial_NNNN/       one run directory per trial (morlnav.runs)
+    DIR/trials.csv        every trial: state, value at each checkpoint, settings
+    DIR/experiment.yaml   the segment being trained (as morlnav experiment writes it), logs/
+    DIR/jax-cache/        XLA's compiled programs, shared by the local workers: a trial's later
+                          segments (and trials of the same shapes) skip the compilation
+
+The same command again continues: a trial that was running when the study stopped is
+resumed from its run's last checkpoint, and trials are added until the study holds
+``trials`` that ended (complete, pruned or failed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import io
+import json
+import logging
+import os
+import shlex
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from rich.console import Console
+from rich.markup import escape
+
+from morlnav.agents import get_algorithm
+from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.evaluate.suite import check_episodes
+from morlnav.experiment import EXPERIMENT, Cell, Experiment, GridFailed, run_experiment
+from morlnav.experiment.cells import is_finished
+from morlnav.files import write_text
+from morlnav.runs.config import ConfigError, RunConfig, build_config, config_diff
+from morlnav.sim.stage import stage_label
+from morlnav.tune.space import Dimension, load_space, space_dict
+
+STUDY_FILE = "study.db"
+TRIALS_CSV = "trials.csv"
+STUDY_NAME = "morlnav"
+IDENTITY = "morlnav"  # the study's user attribute that records what it tunes
+OBJECTIVES = ("success", "hypervolume")
+SIGNIFICANT_DIGITS = 3
+CACHE = "jax-cache"
+CACHE_VARIABLE = "JAX_COMPILATION_CACHE_DIR"
+
+
+def _optuna():
+    try:
+        import optuna
+    except ImportError:  # pragma: no cover - optuna is a dependency
+        raise ConfigError("morlnav tune needs Optuna: pip install optuna") from None
+    optuna.logging.set_verbosity(logging.WARNING)
+    return optuna
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyRequest:
+    """What a study tunes and how each trial is trained and scored."""
+
+    algo: str
+    stage: str  # as the trials' configs hold it (a shipped name, or a stage file's absolute path)
+    stage_sha256: str | None
+    preset: str
+    seeds: tuple[int, ...]
+    episodes: int
+    checkpoints: int
+    eval_episodes: int
+    objective: str
+    space: tuple[Dimension, ...]
+    settings: dict[str, Any]  # fixed for every trial (--set)
+    startup: int  # trials ended before TPE models the space and before pruning starts
+    sampler_seed: int
+
+    @property
+    def rungs(self) -> list[int]:
+        """The episode counts at which each trial is evaluated (the last one its end)."""
+        return sorted({max(1, self.episodes * (i + 1) // self.checkpoints) for i in range(self.checkpoints)})
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for a study to be resumed (the trial count may grow)."""
+        return {"algo": self.algo, "stage": self.stage, "stage_sha256": self.stage_sha256, "preset": self.preset,
+                "seeds": list(self.seeds), "episodes": self.episodes, "checkpoints": self.checkpoints,
+                "eval_episodes": self.eval_episodes, "objective": self.objective, "space": space_dict(self.space),
+                "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in self.settings.items()}}
+
+
+def make_request(algo: str, stage: str, *, seeds: int = 3, episodes: int = 4000, checkpoints: int = 4,
+                 eval_episodes: int = 100, preset: str = "tuned", objective: str = "success",
+                 space: str | Path | None = None, settings: dict[str, Any] | None = None, startup: int = 5,
+                 sampler_seed: int = 0) -> StudyRequest:
+    """Check a study's request (one :class:`ConfigError` line naming the bad option) and build it."""
+    settings = dict(settings or {})
+    for name, value, low in (("--seeds", seeds, 1), ("--episodes", episodes, 1), ("--checkpoints", checkpoints, 1),
+                             ("--eval-episodes", eval_episodes, 1), ("--startup", startup, 0),
+                             ("--sampler-seed", sampler_seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}; got {value!r}")
+    if checkpoints > episodes:
+        raise ConfigError(f"--checkpoints {checkpoints} is more than --episodes {episodes}")
+    check_episodes(eval_episodes)
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"--objective must be one of {', '.join(OBJECTIVES)}; got {objective!r}")
+    cfg = build_config(algo, stage, preset=preset, episodes=episodes, seeds=list(range(seeds)), settings=settings)
+    if objective == "hypervolume" and not cfg.multi_objective:
+        raise ConfigError(f"--objective hypervolume is for a multi-objective algorithm; {algo} has one objective "
+                          "(use success)")
+    dims = load_space(algo, space)
+    both = sorted({d.key for d in dims} & set(settings))
+    if both:
+        raise ConfigError(f"{', '.join(both)} is both fixed by --set and in the search space: drop one")
+    return StudyRequest(algo, cfg.env.stage, cfg.stage_sha256, preset, cfg.seeds, episodes, checkpoints,
+                        eval_episodes, objective, dims, settings, startup, sampler_seed)
+
+
+def round_value(dim: Dimension, value):
+    """A drawn float to :data:`SIGNIFICANT_DIGITS` significant digits, inside the range."""
+    if dim.choices is not None or dim.integer or not isinstance(value, float) or dim.step is not None:
+        return value
+    return min(max(float(f"{value:.{SIGNIFICANT_DIGITS}g}"), float(dim.low)), float(dim.high))
+
+
+def trial_settings(request: StudyRequest, trial) -> dict[str, Any]:
+    """The settings a trial runs with: the fixed ones, then its draws (recorded on the trial,
+    so a resumed trial runs with exactly these)."""
+    stored = trial.user_attrs.get("settings")
+    if stored is None:
+        drawn = {d.key: round_value(d, d.suggest(trial)) for d in request.space}
+        stored = {k: list(v) if isinstance(v, tuple) else v for k, v in {**request.settings, **drawn}.items()}
+        trial.set_user_attr("settings", stored)
+    return dict(stored)
+
+
+def trial_name(number: int) -> str:
+    return f"trial_{number:04d}"
+
+
+def trial_config(request: StudyRequest, settings: dict[str, Any], episodes: int) -> RunConfig:
+    return build_config(request.algo, request.stage, preset=request.preset, episodes=episodes,
+                        seeds=list(request.seeds), settings=settings)
+
+
+def objective_value(run_dir: Path, request: StudyRequest) -> tuple[float, list[float]]:
+    """The objective of a trial's newest policy and its value per seed."""
+    if request.objective == "hypervolume":
+        s = evaluate_front_run(run_dir, grid=2, episodes=request.eval_episodes)
+        per_seed = [float(v) for v in s["front"]["per_seed"]["hypervolume"]]
+    else:
+        s = evaluate_run(run_dir, episodes=request.eval_episodes)
+        per_seed = [float(v) for v in s["per_seed"]["success_rate"]]
+    return float(np.mean(per_seed)), per_seed
+
+
+# ----------------------------------------------------------------------------- the folder and its study
+
+
+def _check_folder(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
+    if (out / STUDY_FILE).is_file() or not out.is_dir():
+        return
+    if (out / EXPERIMENT).is_file():
+        raise ConfigError(f"--out {out} holds an experiment (morlnav experiment), not a study; choose another folder")
+    stray = sorted(p.name for p in out.iterdir())[:5]
+    if stray:
+        raise ConfigError(f"--out {out} holds files but no {STUDY_FILE} ({', '.join(stray)}); choose a new or "
+                          "empty folder")
+
+
+def _mismatch(out: Path, stored: dict, wanted: dict) -> str:
+    where = out / STUDY_FILE
+    if (stored.get("algo"), stored.get("stage")) != (wanted["algo"], wanted["stage"]):
+        return (f"{where} is a study of {stored.get('algo')} on stage {stage_label(str(stored.get('stage')))}; this "
+                f"asks for {wanted['algo']} on stage {stage_label(wanted['stage'])}: give another --out (or the "
+                "study's --algo and --stage to resume it)")
+    diff = config_diff(stored, wanted)
+    shown = "; ".join(diff[:3]) + (f"; and {len(diff) - 3} more" if len(diff) > 3 else "")
+    return (f"{where} was started with other options (the study's vs this one: {shown}); run it with its own "
+            "options to resume it, or give another --out")
+
+
+def open_study(out: str | Path, request: StudyRequest):
+    """The study in ``out`` (created, or loaded if it is this request's; refused otherwise)."""
+    optuna = _optuna()
+    out = Path(out)
+    _check_folder(out)
+    out.mkdir(parents=True, exist_ok=True)
+    storage = optuna.storages.RDBStorage(f"sqlite:///{(out / STUDY_FILE).resolve()}")
+    sampler = optuna.samplers.TPESampler(n_startup_trials=max(1, request.startup), seed=request.sampler_seed)
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=request.startup, n_warmup_steps=0)
+    names = [s.study_name for s in optuna.get_all_study_summaries(storage)]
+    if names and STUDY_NAME not in names:
+        raise ConfigError(f"{out / STUDY_FILE} holds another program's Optuna study ({', '.join(names)}); choose "
+                          "another --out")
+    study = optuna.create_study(storage=storage, study_name=STUDY_NAME, direction="maximize", sampler=sampler,
+                                pruner=pruner, load_if_exists=True)
+    wanted = json.loads(json.dumps(request.identity()))
+    stored = study.user_attrs.get(IDENTITY)
+    if stored is None:
+        study.set_user_attr(IDENTITY, wanted)
+    elif stored != wanted:
+        raise ConfigError(_mismatch(out, stored, wanted))
+    return study
+
+
+def ended(study) -> list:
+    optuna = _optuna()
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.FAIL)
+    return study.get_trials(deepcopy=False, states=states)
+
+
+def write_trials_csv(out: Path, study) -> Path:
+    """``DIR/trials.csv``: one row per trial (number, state, value, the value at each
+    checkpoint, the settings as JSON)."""
+    trials = study.get_trials(deepcopy=False)
+    steps = sorted({s for t in trials for s in t.intermediate_values})
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["trial", "state", "value", *[f"at_{s}" for s in steps], "settings"])
+    for t in trials:
+        w.writerow([t.number, t.state.name.lower(), "" if t.value is None else f"{t.value:.4f}",
+                    *["" if s not in t.intermediate_values else f"{t.intermediate_values[s]:.4f}" for s in steps],
+                    json.dumps(t.user_attrs.get("settings", {}), sort_keys=True)])
+    return write_text(out / TRIALS_CSV, buf.getvalue())
+
+
+# ----------------------------------------------------------------------------- running it
+
+
+def _median_at(study, step: int) -> float | None:
+    optuna = _optuna()
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    values = [t.intermediate_values[step] for t in done if step in t.intermediate_values]
+    return float(np.median(values)) if values else None
+
+
+def _resumed_trials(study) -> list:
+    """Trials that were running when the study last stopped, as live trials to continue."""
+    optuna = _optuna()
+    running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+    return [optuna.Trial(study, t._trial_id) for t in running]
+
+
+@contextlib.contextmanager
+def _compilation_cache(out: Path):
+    """The local workers (started while this holds) share ``DIR/jax-cache``, unless the
+    environment names a cache already: a 20-second segment instead of a 70-second one on
+    2 cores, once its program is compiled."""
+    if CACHE_VARIABLE in os.environ:
+        yield
+        return
+    os.environ[CACHE_VARIABLE] = str((out / CACHE).resolve())
+    try:
+        yield
+    finally:
+        os.environ.pop(CACHE_VARIABLE, None)
+
+
+def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=None, parallel: int | None = None,
+              retries: int = 1, console: Console | None = None, live: bool | None = None,
+              objective_fn: Callable[[Path, StudyRequest], tuple[float, list[float]]] = objective_value):
+    """Run the study in ``out`` until it holds ``trials`` ended trials (see the module docstring).
+
+    ``parallel`` trials train at once (default: the backend's workers, else 1); ``objective_fn``
+    scores a trial's run (the suite, by default). Returns the Optuna study."""
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ConfigError(f"--trials must be an integer >= 1; got {trials!r}")
+    if parallel is not None and parallel < 1:
+        raise ConfigError(f"--parallel must be >= 1; got {parallel}")
+    optuna = _optuna()
+    out = Path(out)
+    console = console or Console()
+    study = open_study(out, request)
+    parallel = parallel or getattr(backend, "workers", None) or 1
+    while True:
+        batch = _resumed_trials(study)[:parallel]
+        todo = trials - len(ended(study)) - len(batch)
+        while len(batch) < parallel and todo > 0:
+            batch.append(study.ask())
+            todo -= 1
+        if not batch:
+            break
+        _run_batch(out, study, request, batch, backend, retries, console, live, objective_fn, optuna)
+        write_trials_csv(out, study)
+    write_trials_csv(out, study)
+    return study
+
+
+def _run_batch(out, study, request, batch, backend, retries, console, live, objective_fn, optuna) -> None:
+    """Train ``batch`` segment by segment; after each, score, report and prune."""
+    settings = {t.number: trial_settings(request, t) for t in batch}
+    frozen = {ft.number: ft for ft in study.get_trials(deepcopy=False)}
+    reached = {t.number: max(frozen[t.number].intermediate_values, default=0) for t in batch}  # resumed: > 0
+    active = list(batch)
+    for rung in request.rungs:
+        due = [t for t in active if rung > reached[t.number]]
+        if not due:
+            continue
+        cells = tuple(Cell(trial_name(t.number), trial_config(request, settings[t.number], rung), settings[t.number])
+                      for t in due)
+        grid = Experiment(f"study {out.name}", f"{request.algo} trials to {rung} episodes", str(out / STUDY_FILE),
+                          cells)
+        try:
+            with _compilation_cache(out):
+                run_experiment(grid, out, backend=backend, retries=retries, force=True, console=console, live=live)
+        except GridFailed as exc:
+            console.print(f"[yellow]{escape(str(exc))}[/yellow]")
+        for t, cell in zip(due, cells, strict=True):
+            run_dir = out / cell.name
+            if not is_finished(run_dir, cell.config):
+                study.tell(t, state=optuna.trial.TrialState.FAIL)
+                active.remove(t)
+                console.print(f"trial {t.number}: failed before {rung} episodes (see {escape(str(out / 'logs'))})")
+                continue
+            value, per_seed = objective_fn(run_dir, request)
+            t.report(value, rung)
+            reached[t.number] = rung
+            seeds = " ".join(f"{v:.2f}" for v in per_seed)
+            if rung == request.rungs[-1]:
+                study.tell(t, value)
+                active.remove(t)
+                console.print(f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds {seeds})"
+                              " -- complete")
+            elif t.should_prune():
+                median = _median_at(study, rung)
+                study.tell(t, state=optuna.trial.TrialState.PRUNED)
+                active.remove(t)
+                console.print(f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds {seeds})"
+                              f" -- pruned (median of finished trials {median:.3f})")
+            else:
+                console.print(f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds {seeds})")
+
+
+# ----------------------------------------------------------------------------- the result
+
+
+def preset_section(algo: str, settings: dict[str, Any]) -> str:
+    """``settings`` (``section.key: value``) as a preset's section for ``algo`` (YAML), to
+    paste under ``algo:`` in a preset file (src/morlnav/presets/*.yaml)."""
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in settings.items():
+        section, _, name = key.partition(".")
+        nested.setdefault(section, {})[name] = list(value) if isinstance(value, tuple) else value
+    return yaml.safe_dump({algo: nested}, sort_keys=False, default_flow_style=None)
+
+
+def set_options(settings: dict[str, Any]) -> str:
+    """``settings`` as ``--set`` options for ``morlnav train`` / ``experiment`` settings."""
+    def text(v):
+        return json.dumps(list(v) if isinstance(v, tuple) else v, separators=(",", ":"))
+
+    return " ".join(f"--set {shlex.quote(f'{k}={text(v)}')}" for k, v in settings.items())
+
+
+def best(study) -> dict[str, Any] | None:
+    """The best complete trial: ``{"number", "value", "settings", "per_checkpoint"}`` (None if none)."""
+    optuna = _optuna()
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if not done:
+        return None
+    t = max(done, key=lambda t: (t.value, -t.number))
+    return {"number": t.number, "value": float(t.value), "settings": dict(t.user_attrs.get("settings", {})),
+            "per_checkpoint": {int(k): float(v) for k, v in t.intermediate_values.items()}}
+
+
+def summary_lines(study, request: StudyRequest) -> list[str]:
+    """What ``morlnav tune`` prints at the end: the counts, the best trial, its preset section."""
+    trials = study.get_trials(deepcopy=False)
+    counts: dict[str, int] = {}
+    for t in trials:
+        counts[t.state.name.lower()] = counts.get(t.state.name.lower(), 0) + 1
+    lines = [f"study of {request.algo} on stage {stage_label(request.stage)}: {len(trials)} trials ("
+             + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) + f"), {len(request.seeds)} seeds x "
+             f"{request.episodes} episodes each, {request.objective} on {request.eval_episodes} suite episodes"]
+    top = best(study)
+    if top is None:
+        lines.append("no trial completed (all pruned or failed): nothing to recommend yet")
+        return lines
+    what = "multi-objective" if get_algorithm(request.algo).multi_objective else "single-objective"
+    lines.append(f"best: trial {top['number']}, {request.objective} {top['value']:.3f} ({what}); as a preset section "
+                 f"(under {request.algo}: in a preset, over preset {request.preset}):")
+    lines.append(preset_section(request.algo, top["settings"]).rstrip())
+    lines.append(f"or: {set_options(top['settings'])}")
+    return lines
