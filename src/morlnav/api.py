@@ -12,6 +12,7 @@ evaluation from :mod:`morlnav.evaluate`, figures from :mod:`morlnav.report`).
     api.evaluate_policy(sb3_model, "B")  # any policy, on the same suite (morlnav.evaluate.external)
     api.run_experiment(api.load_spec("paper"), "runs/paper")  # a grid (morlnav.experiment)
     api.write_report("runs/paper")  # its report: runs/paper/report/index.html, report.md, results.tex
+    api.run_study("studies/td3_B", api.make_request("td3", "B", seeds=3), trials=20)  # a study (morlnav.tune)
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from morlnav.report.figures import plot_runs
 from morlnav.report.pareto_report import pareto_report
 from morlnav.runs import ConfigError, RunConfig, build_config, load_policy, parse_set, read_config
 from morlnav.train import runner
+from morlnav.tune import make_request, run_study
 
 
 def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: bool = False, progress: bool = True,
@@ -38,5 +40,5 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
 
 
 __all__ = ["ConfigError", "RunConfig", "build_config", "compare_runs", "evaluate_front_run", "evaluate_policy",
-           "evaluate_run", "load_policy", "load_spec", "pareto_report", "parse_set", "plot_runs", "read_config",
-           "render_run", "run_experiment", "train", "write_report"]
+           "evaluate_run", "load_policy", "load_spec", "make_request", "pareto_report", "parse_set", "plot_runs",
+           "read_config", "render_run", "run_experiment", "run_study", "train", "write_report"]

@@ -335,7 +335,7 @@ def _run_batch(out, study, request, batch, backend, retries, console, live, obje
             value, per_seed = objective_fn(run_dir, request)
             t.report(value, rung)
             reached[t.number] = rung
-            seeds = " ".join(f"{v:.2f}" for v in per_seed)
+            seeds = " ".join(f"{v:.3f}" for v in per_seed)
             if rung == request.rungs[-1]:
                 study.tell(t, value)
                 active.remove(t)
@@ -397,8 +397,8 @@ def summary_lines(study, request: StudyRequest) -> list[str]:
         lines.append("no trial completed (all pruned or failed): nothing to recommend yet")
         return lines
     what = "multi-objective" if get_algorithm(request.algo).multi_objective else "single-objective"
-    lines.append(f"best: trial {top['number']}, {request.objective} {top['value']:.3f} ({what}); as a preset section "
-                 f"(under {request.algo}: in a preset, over preset {request.preset}):")
+    lines.append(f"best: trial {top['number']}, {request.objective} {top['value']:.3f} ({what}); as a preset's "
+                 f"section (it was measured over preset {request.preset}):")
     lines.append(preset_section(request.algo, top["settings"]).rstrip())
     lines.append(f"or: {set_options(top['settings'])}")
     return lines

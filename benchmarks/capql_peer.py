@@ -1,0 +1,135 @@
+"""A peer's multi-objective learner on the same work: MORL-Baselines' CAPQL against MO-TD3.
+
+CAPQL (Lu et al. 2023, MORL-Baselines, PyTorch) trains on ``morlnav/MO-Stage<X>-v0``
+unchanged, one environment, for ``--steps`` environment steps (default: the mean steps
+per seed of the MO-TD3 run given with ``--mo-run``, so both had the same experience); every
+``--every`` steps its front is evaluated on our fixed suite through the foreign-policy
+evaluation (:func:`morlnav.evaluate.evaluate_policy`, the policy ``obs -> CAPQL.eval(obs,
+w)`` for each preference ``w`` of the weights grid) and scored as MO-TD3's is
+(:func:`morlnav.evaluate.pareto.front_metrics`: hypervolume and expected utility of the
+normalised mean vector returns). The MO-TD3 run is evaluated on the same suite, the same
+preferences; its wall-clock to each hypervolume comes from its ``pareto.csv`` (the Pareto
+evaluation during training) and ``episodes.csv``.
+
+Needs, beside morlnav: ``pip install torch==2.13.0 morl-baselines==1.3.0`` (in a venv of its
+own: it is not a dependency of morlnav). Usage::
+
+    python benchmarks/capql_peer.py --mo-run runs/paper-morl/mo-td3_B_tuned --every 50000 \\
+        --out runs/capql/B_seed0.json --seed 0
+
+Prints a Markdown table and writes ``--out`` (JSON: every evaluation of CAPQL's front with
+its steps and training seconds, and MO-TD3's front).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from morlnav.agents.preferences import NAMED_PREFERENCES, weight_grid
+from morlnav.envs.registration import env_ids
+from morlnav.evaluate import evaluate_front_run, evaluate_policy, evaluate_run
+from morlnav.evaluate.pareto import front_metrics
+from morlnav.experiment.cells import latest_record
+from morlnav.runs import read_config
+from morlnav.sim.rewards import OBJECTIVES
+
+
+def capql_front(agent, stage: str, weights: np.ndarray, episodes: int) -> dict:
+    """CAPQL's greedy policy at each preference on the suite: points, metrics, the safety point."""
+    points = []
+    for w in weights:
+        s = evaluate_policy(lambda obs, w=w: agent.eval(obs, w.astype(np.float32)), stage, episodes)
+        points.append([s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES])
+    safety = evaluate_policy(lambda obs: agent.eval(obs, np.asarray(NAMED_PREFERENCES["safety"], np.float32)),
+                             stage, episodes)["across_seeds"]
+    return {"points": points, **front_metrics(np.asarray(points), weights),
+            "safety": {k: safety[k]["mean"] for k in ("success_rate", "collision_rate")}}
+
+
+def mo_front(run_dir: Path, weights: np.ndarray, episodes: int) -> dict:
+    f = evaluate_front_run(run_dir, weights=weights, episodes=episodes)["front"]["across_seeds"]
+    safety = evaluate_run(run_dir, episodes, weights=NAMED_PREFERENCES["safety"])["across_seeds"]
+    return {"hypervolume": f["hypervolume"]["mean"], "expected_utility": f["expected_utility"]["mean"],
+            "safety": {k: safety[k]["mean"] for k in ("success_rate", "collision_rate")}}
+
+
+def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
+    """Training seconds (per the run's clock) until its training-time front first reached
+    ``hypervolume`` (mean over seeds), from pareto.csv and episodes.csv; None if never."""
+    try:
+        rows = list(csv.DictReader((run_dir / "pareto.csv").open()))
+        wall = {int(r["episode"]): float(r["wall_seconds"]) for r in csv.DictReader((run_dir / "episodes.csv").open())}
+    except OSError:
+        return None
+    by_episode: dict[int, list[float]] = {}
+    for r in rows:
+        by_episode.setdefault(int(r["episode"]), []).append(float(r["hypervolume"]))
+    for episode in sorted(by_episode):
+        if np.mean(by_episode[episode]) >= hypervolume and episode in wall:
+            return wall[episode]
+    return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--mo-run", type=Path, required=True, help="a trained MO-TD3 run directory")
+    ap.add_argument("--steps", type=int, default=None, help="CAPQL's environment steps (default: the run's)")
+    ap.add_argument("--every", type=int, default=50_000, help="steps between evaluations of CAPQL's front")
+    ap.add_argument("--grid", type=int, default=2, help="partitions of the weights grid (2: 10 preferences)")
+    ap.add_argument("--eval-episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+
+    import gymnasium as gym
+    from morl_baselines.multi_policy.capql.capql import CAPQL
+
+    cfg = read_config(args.mo_run)
+    stage = cfg.env.stage
+    record = latest_record(args.mo_run)
+    steps = args.steps or int(np.mean(record["total_steps"]))
+    weights = weight_grid(args.grid)
+    env_id = env_ids(stage)["mo"]
+    agent = CAPQL(gym.make(env_id), log=False, seed=args.seed)
+    evals, trained, seconds = [], 0, 0.0
+    while trained < steps:
+        chunk = min(args.every, steps - trained)
+        t0 = time.perf_counter()
+        agent.train(total_timesteps=chunk, eval_env=gym.make(env_id), ref_point=np.zeros(len(OBJECTIVES)),
+                    eval_freq=10**12)
+        seconds += time.perf_counter() - t0
+        trained += chunk
+        front = capql_front(agent, stage, weights, args.eval_episodes)
+        evals.append({"steps": trained, "train_seconds": seconds, **front})
+        print(f"CAPQL {trained:,} steps, {seconds:,.0f} s: hypervolume {front['hypervolume']:.3f}, EU "
+              f"{front['expected_utility']:.3f}, safety-heavy success {front['safety']['success_rate']:.2f} "
+              f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
+    ours = mo_front(args.mo_run, weights, args.eval_episodes)
+    ours_seconds = float(record.get("wall_seconds", float("nan"))) / len(cfg.seeds)  # seeds ran in one program
+    final = evals[-1]
+    reach = mo_time_to(args.mo_run, final["hypervolume"])
+    result = {"stage": stage, "steps_per_seed": steps, "capql": evals, "mo_td3": {**ours, "run": str(args.mo_run),
+              "seeds": list(cfg.seeds), "train_seconds_per_seed": ours_seconds,
+              "seconds_to_capql_hypervolume": reach}}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    print("\n| learner | env steps per seed | hypervolume | EU | safety-heavy success | safety-heavy collisions "
+          "| training seconds per seed |\n|---|---|---|---|---|---|---|")
+    ours_steps = int(np.mean(record["total_steps"]))
+    for name, n, r, s in (("CAPQL (morl-baselines)", steps, final, final["train_seconds"]),
+                          (f"MO-TD3 ({len(cfg.seeds)} seeds)", ours_steps, ours, ours_seconds)):
+        print(f"| {name} | {n:,} | {r['hypervolume']:.3f} | {r['expected_utility']:.3f} | "
+              f"{r['safety']['success_rate']:.1%} | {r['safety']['collision_rate']:.1%} | {s:,.0f} |")
+    if reach is not None:
+        print(f"\nMO-TD3 reached CAPQL's final hypervolume after {reach:,.0f} s of its training (its seeds together), "
+              f"CAPQL after {final['train_seconds']:,.0f} s: {final['train_seconds'] / max(reach, 1e-9):.1f}x")
+
+
+if __name__ == "__main__":
+    main()
