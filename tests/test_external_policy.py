@@ -26,6 +26,12 @@ from morlnav.sim.params import make_params
 
 EPISODES = 6
 INT_FIELDS = ("outcome", "steps")
+# The batched suite (one vmap-ed program) and the step-by-step env are compiled apart, and
+# XLA's vectorised and scalar code round differently: the episodes are the same (outcomes and
+# step counts exact) but the trajectories drift by float32 rounding over up to 500 steps. On an
+# AMD EPYC (2026-12-17) the largest drifts were 9e-4 m of clearance, 1.4e-3 rad/s of
+# smoothness and 9e-4 of a return's relative size; where the test was written, under 1e-4.
+FLOAT_TOL = {"rtol": 2e-3, "atol": 5e-3}
 
 
 def small_policy(algo: str, seed: int):
@@ -55,8 +61,8 @@ def assert_same_episodes(got: dict, ref: dict) -> None:
         assert got[k].shape == ref[k].shape == (1, EPISODES), k
         if k in INT_FIELDS:
             np.testing.assert_array_equal(got[k], ref[k], err_msg=k)
-        else:  # the batched suite and the step-by-step env are compiled apart: float32 rounding
-            np.testing.assert_allclose(got[k], ref[k], rtol=1e-4, atol=1e-4, err_msg=k)
+        else:  # compiled apart: float32 rounding (FLOAT_TOL)
+            np.testing.assert_allclose(got[k], ref[k], **FLOAT_TOL, err_msg=k)
 
 
 class Model:
@@ -103,7 +109,7 @@ def test_a_predict_model_gets_the_same_numbers_and_the_same_summary(td3_b, tmp_p
         assert a["n"] == b["n"] and a["ci95"] is None and b["ci95"] is None, key
         assert (a["mean"] is None) == (b["mean"] is None), key
         if a["mean"] is not None:
-            assert a["mean"] == pytest.approx(b["mean"], rel=1e-4, abs=1e-4), key
+            assert a["mean"] == pytest.approx(b["mean"], rel=FLOAT_TOL["rtol"], abs=FLOAT_TOL["atol"]), key
     assert summary["policy"] == {"kind": "predict", "type": f"{Model.__module__}.Model", "env_id": "morlnav/StageB-v0",
                                  "discrete": False, "engine": "jax"}
     assert json.loads(out.read_text()) == json.loads(json.dumps(summary))  # NaN-free, as written
