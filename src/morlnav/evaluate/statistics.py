@@ -18,8 +18,6 @@ hand, the bootstrap distribution enumerated exactly.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 BOOTSTRAP_REPS = 2000
@@ -92,5 +90,5 @@ def format_iqm_ci(agg: dict, percent: bool = False, digits: int = 1) -> str:
             f"{agg['high'] * scale:.{digits}f}]")
 
 
-__all__: Sequence[str] = ["BOOTSTRAP_REPS", "format_iqm_ci", "iqm", "iqm_ci", "stratified_bootstrap",
+__all__ = ["BOOTSTRAP_REPS", "format_iqm_ci", "iqm", "iqm_ci", "stratified_bootstrap",
                           "stratified_bootstrap_ci"]

@@ -300,9 +300,9 @@ def pooled_success(cells: list[_CellResults]) -> dict[str, dict]:
             for name, group in groups.items()}
 
 
-def _pooled_table(cells: list[_CellResults]) -> Table:
+def _pooled_table(pooled: dict[str, dict]) -> Table:
     rows = [[name, ", ".join(g["stages"]), str(g["seeds"]), format_iqm_ci(g, percent=True)]
-            for name, g in pooled_success(cells).items()]
+            for name, g in pooled.items()]
     return Table("Success over the stages", ["algorithm", "stages", "runs", "success IQM [95% CI]"], rows, "pooled",
                  "Each run (seed x stage) one score, its suite success; the interquartile mean of them with a "
                  "stratified bootstrap's 95% percentile interval (seeds resampled within each stage; rliable's "
@@ -408,8 +408,9 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     sections.append(panels)
     if single:
         sections.append(Section("The four best episodes").add(_best_table(single)))
+    pooled = pooled_success(cells)
     sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes, transfer))
-                    .add(_pooled_table(cells)))
+                    .add(_pooled_table(pooled)))
     sections.append(Section("Training cost").add(_wallclock_table(cells)))
     checked = Section("The paper's findings, checked").add(_findings_table(found))
     for f in found:
@@ -428,7 +429,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
         intro.append("Not trained yet: " + ", ".join(c.name for c in exp.cells if c not in trained) + ".")
     paths = write_document(out, title, intro, sections, f"{title}: tables ({when})")
     paths.append(write_json({"experiment": exp.name, "episodes": episodes, "findings": found,
-                             "pooled_success": pooled_success(cells),
+                             "pooled_success": pooled,
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),

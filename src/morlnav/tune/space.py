@@ -23,7 +23,7 @@ from typing import Any
 
 import yaml
 
-from morlnav.runs.config import ConfigError, apply_settings, build_config
+from morlnav.runs.config import ConfigError, build_config
 from morlnav.settings import read_yaml_mapping
 
 RANGE_KEYS = ("low", "high", "log", "step")
@@ -120,7 +120,6 @@ def _dimension(algo: str, key: str, spec: Any, label: str) -> Dimension:
         candidates = [low, high]
     for value in candidates:  # every end and choice must be a value the setting takes
         try:
-            apply_settings(algo, _empty_sections(), {key: value})
             build_config(algo, settings={key: value})
         except ConfigError as exc:
             text = str(exc)
@@ -128,10 +127,6 @@ def _dimension(algo: str, key: str, spec: Any, label: str) -> Dimension:
                 raise ConfigError(f"{label}: {text}") from None
             raise ConfigError(f"{where}: {value!r} is not a value it takes ({text})") from None
     return dim
-
-
-def _empty_sections() -> dict[str, dict[str, Any]]:
-    return {"env": {}, "agent": {}, "train": {}}
 
 
 def parse_space(algo: str, data: dict, label: str) -> tuple[Dimension, ...]:

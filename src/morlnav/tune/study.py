@@ -335,20 +335,17 @@ def _run_batch(out, study, request, batch, backend, retries, console, live, obje
             value, per_seed = objective_fn(run_dir, request)
             t.report(value, rung)
             reached[t.number] = rung
-            seeds = " ".join(f"{v:.3f}" for v in per_seed)
+            line = (f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds "
+                    + " ".join(f"{v:.3f}" for v in per_seed) + ")")
             if rung == request.rungs[-1]:
                 study.tell(t, value)
                 active.remove(t)
-                console.print(f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds {seeds})"
-                              " -- complete")
+                line += " -- complete"
             elif t.should_prune():
-                median = _median_at(study, rung)
+                line += f" -- pruned (median of finished trials {_median_at(study, rung):.3f})"
                 study.tell(t, state=optuna.trial.TrialState.PRUNED)
                 active.remove(t)
-                console.print(f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds {seeds})"
-                              f" -- pruned (median of finished trials {median:.3f})")
-            else:
-                console.print(f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds {seeds})")
+            console.print(line)
 
 
 # ----------------------------------------------------------------------------- the result
