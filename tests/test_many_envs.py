@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from records import assert_records_close
 from test_training import (  # noqa: F401  (compile_cache: the shared compilation cache fixture)
     assert_trees_equal,
     comparable_rows,
@@ -72,7 +73,8 @@ def straight(tmp_path_factory):
 @pytest.mark.parametrize("name", ["td3", "mo-td3"])
 def test_one_env_one_update_per_step_gives_todays_rows(name, tmp_path):
     """The legacy fixtures (made before num_envs existed) trained again from the start: the
-    same rows, bit for bit (their config has no num_envs: one environment)."""
+    same rows (their config has no num_envs: one environment): outcomes and counts exact, the
+    decimals to the float32 rounding of another CPU (see records.py)."""
     cfg = read_config(LEGACY / name)
     assert cfg.train.num_envs == 1 and cfg.agent.train_every == 1 and cfg.agent.gradient_steps == 1
     cfg = dataclasses.replace(cfg, episodes=2, train=dataclasses.replace(cfg.train, pareto_every=0))
@@ -81,7 +83,7 @@ def test_one_env_one_update_per_step_gives_todays_rows(name, tmp_path):
     with open(LEGACY / "expected" / f"{name}_8_episodes.csv", newline="") as f:
         want = [{k: v for k, v in r.items() if k != "wall_seconds"} for r in csv.DictReader(f)]
     assert len(got) == 2 * len(cfg.seeds)
-    assert got == want[: len(got)]
+    assert_records_close(got, want[: len(got)], where=name)
     assert {r["env"] for r in comparable_rows(tmp_path / "run")} == {"0"}
 
 

@@ -1,7 +1,7 @@
 """The run directory: policy files (round trip for every algorithm, eval with only policy
 files, missing or corrupt ones), and run directories written by an earlier morlnav
 (``tests/fixtures/legacy_runs``, made at commit 7f52080) that still evaluate, plot,
-compare and resume to exactly what that version produced."""
+compare and resume to what that version produced (decimals to another CPU's float32 rounding)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from records import assert_records_close
 from typer.testing import CliRunner
 
 from morlnav import api
@@ -142,6 +143,17 @@ def legacy(tmp_path):
 LEGACY_RUNS = ("td3", "dqn", "mo-td3")
 
 
+def test_records_from_another_cpu_match_to_float32_rounding_and_no_further():
+    row = {"reward": "-196.745514", "steps": "50", "outcome": "TIMEOUT", "loss": "nan", "mean": 0.0675645}
+    assert_records_close([{**row, "reward": "-196.745499", "mean": 0.0675654}], [row])  # measured drifts
+    changes = [("reward", "-196.8"), ("steps", "51"), ("outcome", "SUCCESS"), ("loss", "0.1"), ("mean", 0.07)]
+    for field, value in changes:
+        with pytest.raises(AssertionError, match=rf"\[0\]\.{field}:"):
+            assert_records_close([{**row, field: value}], [row])
+    with pytest.raises(AssertionError, match="lengths"):
+        assert_records_close([row], [row, row])
+
+
 def test_legacy_runs_have_no_policy_files_and_evaluate_as_before(legacy):
     for name in LEGACY_RUNS:
         run = legacy / name
@@ -154,7 +166,7 @@ def test_legacy_runs_have_no_policy_files_and_evaluate_as_before(legacy):
         got = json.loads(json.dumps(summary))
         got["run"].pop("dir")
         assert got.pop("seeds") == expected["run"]["seeds"]
-        assert got == expected
+        assert_records_close(got, expected, where=name)
 
 
 def test_legacy_runs_resume_to_what_a_straight_run_gave(legacy):
@@ -162,10 +174,13 @@ def test_legacy_runs_resume_to_what_a_straight_run_gave(legacy):
         run = legacy / name
         cfg = read_config(run)
         assert cfg.stage_sha256 is None and cfg.episodes == 4  # written before stage hashes
+        before = rows_of(run / "episodes.csv")
         api.train(dataclasses.replace(cfg, episodes=8), run, resume=True, progress=False)
-        assert rows_of(run / "episodes.csv") == rows_of(legacy / "expected" / f"{name}_8_episodes.csv")
+        rows = rows_of(run / "episodes.csv")
+        assert rows[: len(before)] == before and len(before) == 4 * len(cfg.seeds)  # its own rows untouched
+        assert_records_close(rows, rows_of(legacy / "expected" / f"{name}_8_episodes.csv"), where=name)
         if name == "mo-td3":
-            assert rows_of(run / "pareto.csv") == rows_of(legacy / "expected" / "mo-td3_8_pareto.csv")
+            assert_records_close(rows_of(run / "pareto.csv"), rows_of(legacy / "expected" / "mo-td3_8_pareto.csv"))
         assert (run / "policies" / "policy-00000008.npz").is_file()  # it has one now
         assert read_config(run).stage_sha256 is not None
 
@@ -177,12 +192,12 @@ def test_legacy_runs_plot_and_compare_as_before(legacy, tmp_path):
     for expected in sorted((legacy / "expected" / "plot").glob("*.csv")):
         got = rows_of(out / expected.name, drop=("run",))
         want = rows_of(expected, drop=("run",))
-        assert got == want, expected.name
+        assert_records_close(got, want, where=expected.name)
     result = api.compare_runs(runs, episodes=4, stage="B")
     write_compare_csv(result, tmp_path / "compare.csv")
     got = rows_of(tmp_path / "compare.csv", drop=("run",))
     want = rows_of(legacy / "expected" / "compare.csv", drop=("run",))
-    assert got == want
+    assert_records_close(got, want, where="compare.csv")
 
 
 def test_legacy_run_policy_comes_from_its_checkpoint_without_reading_the_replay(legacy):
