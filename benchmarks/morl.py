@@ -3,15 +3,18 @@
 Trains (or resumes) the multi-objective run ``OUT/{algo}_{stage}_{preset}``, then on the
 stage's fixed suite (``--eval-episodes`` per seed and preference, no exploration noise):
 
-1. the **safety-heavy** preference ``(0.1, 0.7, 0.1, 0.1)``: target <= 3% collisions with
-   >= 85% success;
+the claims of :mod:`morlnav.evaluate.claims` (the experiment report checks the same):
+
+1. the **safety-heavy** preference ``(0.1, 0.7, 0.1, 0.1)``: target <= 2% collisions with
+   >= 90% success;
 2. the **safety-weight sweep** (``--sweep`` points, the other weights sharing the rest):
    the collision rate must fall as the safety weight rises (Spearman rank correlation
-   between weight and collision rate, and first against last point);
+   between weight and collision rate <= -0.9);
 3. the **front** (the weights grid of ``--grid`` partitions, the sweep and the named
    preferences: every point the one model reaches on the suite) against every
    single-objective run given with ``--so``: dominated or met (dominance margin >= 0, in
-   normalised units, see :func:`morlnav.evaluate.pareto.dominance_margin`). With
+   normalised units, see :func:`morlnav.evaluate.pareto.dominance_margin`, with its
+   bootstrap interval over seeds). With
    ``--match-steps`` each single-objective run is first resumed, 100 episodes at a time,
    until its mean environment steps per seed reach the multi-objective run's.
 
@@ -35,14 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
+from morlnav.agents.preferences import weight_grid
 from morlnav.api import train
-from morlnav.evaluate.pareto import dominance_margin, front_metrics, mean_points, pareto_mask
+from morlnav.evaluate.claims import claim_weights, front_claims, per_seed_vector_return
+from morlnav.evaluate.pareto import mean_points, pareto_mask
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import format_mean_ci, write_json
 from morlnav.runs import read_config
 from morlnav.runs.config import build_config, parse_set
-from morlnav.sim.rewards import OBJECTIVES
 
 
 def mean_steps(run_dir: Path) -> float:
@@ -54,24 +57,12 @@ def mean_steps(run_dir: Path) -> float:
     return float(np.mean(list(last.values())))
 
 
-def spearman(x, y) -> float:
-    """Spearman's rank correlation (average ranks for ties)."""
-    def ranks(v):
-        v = np.asarray(v, np.float64)
-        order = v.argsort()
-        r = np.empty(len(v))
-        r[order] = np.arange(len(v))
-        for val in np.unique(v):  # ties share their mean rank
-            r[v == val] = r[v == val].mean()
-        return r
-    rx, ry = ranks(x), ranks(y)
-    if rx.std() == 0 or ry.std() == 0:
-        return float("nan")
-    return float(np.corrcoef(rx, ry)[0, 1])
-
-
 def pct(agg) -> str:
     return format_mean_ci(agg, percent=True, digits=1)
+
+
+def mean_ci(agg, digits: int = 4) -> str:
+    return format_mean_ci(agg, digits=digits)
 
 
 def main() -> None:
@@ -115,55 +106,43 @@ def main() -> None:
             train(so_cfg, d, resume=True, progress=False)
         so_steps[str(d)] = mean_steps(d)
 
-    grid, sweep = weight_grid(args.grid), safety_sweep(args.sweep)
-    named = np.array(list(NAMED_PREFERENCES.values()), np.float32)
-    weights = np.concatenate([grid, sweep, named])
+    weights = claim_weights(args.grid, args.sweep)
     t = time.perf_counter()
     front = evaluate_front_run(run_dir, weights, episodes=args.eval_episodes)
     print(f"evaluated {len(weights)} preferences x {len(seeds)} seeds x {args.eval_episodes} episodes in "
           f"{time.perf_counter() - t:.0f} s")
     prefs = front["preferences"]
     pts = mean_points(front)  # (W, 4), mean over seeds
-    n_grid, n_sweep = len(grid), len(sweep)
-    safety = prefs[n_grid + n_sweep + list(NAMED_PREFERENCES).index("safety")]["across_seeds"]
-    sweep_prefs = prefs[n_grid:n_grid + n_sweep]
-    s_w = [p["w"][1] for p in sweep_prefs]
-    s_coll = [p["across_seeds"]["collision_rate"]["mean"] for p in sweep_prefs]
-    rho = spearman(s_w, s_coll)
-    grid_metrics = [front_metrics(np.asarray(seed_pts)[:n_grid], grid) for seed_pts in front["front"]["points"]]
+    n_grid = len(weight_grid(args.grid))
 
+    so_evals = {str(d): evaluate_run(d, args.eval_episodes, stage=args.stage) for d in args.so}
+    claims = front_claims(front, {d: per_seed_vector_return(s) for d, s in so_evals.items()}, args.grid, args.sweep)
+    safety, sweep, quality = claims["safety_heavy"], claims["sweep"], claims["grid"]
     so_rows = []
-    for d in args.so:
-        s = evaluate_run(d, args.eval_episodes, stage=args.stage)
-        vec = [s["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
-        so_rows.append({"run": str(d), "algo": s["run"]["algo"], "steps": so_steps[str(d)], "vector_return": vec,
+    for d, s in so_evals.items():
+        so_rows.append({"run": d, "algo": s["run"]["algo"], "steps": so_steps[d],
+                        "vector_return": per_seed_vector_return(s).mean(axis=0).tolist(),
                         "success_rate": s["across_seeds"]["success_rate"],
-                        "collision_rate": s["across_seeds"]["collision_rate"],
-                        "dominance_margin": dominance_margin(pts, vec)})
+                        "collision_rate": s["across_seeds"]["collision_rate"], **claims["dominance"][d]})
 
-    met_safety = (safety["success_rate"]["mean"] >= 0.85) and (safety["collision_rate"]["mean"] <= 0.03)
     print(f"\n### {args.algo} on {args.stage}, {args.episodes} episodes x {len(seeds)} seeds "
           f"({mo_steps:,.0f} steps per seed)\n")
     print(f"- safety-heavy (0.1, 0.7, 0.1, 0.1): success {pct(safety['success_rate'])}, collisions "
           f"{pct(safety['collision_rate'])}, timeouts {pct(safety['timeout_rate'])} -> target "
-          f"(>= 85%, <= 3%) {'met' if met_safety else 'NOT met'}")
-    print(f"- safety sweep: weight {', '.join(f'{x:.2f}' for x in s_w)} -> collision rate "
-          f"{', '.join(f'{c:.3f}' for c in s_coll)}; "
-          f"Spearman {rho:+.2f}; first {s_coll[0]:.3f} -> last {s_coll[-1]:.3f}")
-    hv = [m["hypervolume"] for m in grid_metrics]
-    eu = [m["expected_utility"] for m in grid_metrics]
-    card = [m["cardinality"] for m in grid_metrics]
-    print(f"- front over the {len(grid)}-preference grid: hypervolume {np.mean(hv):.4f} (per seed "
-          f"{', '.join(f'{x:.4f}' for x in hv)}), expected utility {np.mean(eu):.4f}, cardinality "
-          f"{np.mean(card):.1f}; non-dominated among all {len(weights)} points (seed mean): "
-          f"{int(pareto_mask(pts).sum())}")
+          f"(>= 90%, <= 2%) {'met' if safety['met'] else 'NOT met'}")
+    print(f"- safety sweep: weight {', '.join(f'{x:.2f}' for x in sweep['w_safety'])} -> collision rate "
+          f"{', '.join(f'{c:.3f}' for c in sweep['collision_rate'])}; Spearman {sweep['spearman']:+.2f} "
+          f"({'met' if sweep['met'] else 'NOT met'})")
+    print(f"- front over the {n_grid}-preference grid: hypervolume {mean_ci(quality['hypervolume'])}, expected "
+          f"utility {mean_ci(quality['expected_utility'])}, cardinality {mean_ci(quality['cardinality'], 1)}; "
+          f"non-dominated among all {len(weights)} points (seed mean): {int(pareto_mask(pts).sum())}")
     print("\n| single-objective run | steps per seed | success | collisions | vector return (goal, safety, speed, "
-          "smoothness) | dominance margin | dominated or met |")
+          "smoothness) | dominance margin [95% CI] | dominated or met |")
     print("|---|---|---|---|---|---|---|")
     for r in so_rows:
         print(f"| {r['algo']} ({r['run']}) | {r['steps']:,.0f} | {pct(r['success_rate'])} | {pct(r['collision_rate'])} "
-              f"| {', '.join(f'{x:.0f}' for x in r['vector_return'])} | {r['dominance_margin']:+.4f} | "
-              f"{'yes' if r['dominance_margin'] >= 0 else 'no'} |")
+              f"| {', '.join(f'{x:.0f}' for x in r['vector_return'])} | {r['margin']:+.4f} [{r['low']:+.4f}, "
+              f"{r['high']:+.4f}] | {'yes' if r['met'] else 'no'} |")
     print("\n| preference (goal, safety, speed, smooth) | success | collisions | timeouts | time to goal | "
           "vector return |")
     print("|---|---|---|---|---|---|")
@@ -174,10 +153,9 @@ def main() -> None:
               f"{pct(a['timeout_rate'])} | {'—' if ttg is None else f'{ttg:.1f} s'} | "
               f"{', '.join(f'{x:.0f}' for x in v)} |")
     write_json({"run": str(run_dir), "mo_steps_per_seed": mo_steps, "front": front, "single_objective": so_rows,
-                "safety_heavy": safety, "sweep": {"w_safety": s_w, "collision_rate": s_coll, "spearman": rho},
-                "grid_metrics": grid_metrics}, args.out / f"morl_{args.algo}_{args.stage}_ep{args.episodes}.json")
-    print(json.dumps({"safety_target_met": bool(met_safety), "sweep_spearman": rho,
-                      "dominated_or_met": [r["dominance_margin"] >= 0 for r in so_rows]}))
+                "claims": claims}, args.out / f"morl_{args.algo}_{args.stage}_ep{args.episodes}.json")
+    print(json.dumps({"safety_target_met": safety["met"], "sweep_spearman": sweep["spearman"],
+                      "dominated_or_met": [r["met"] for r in so_rows], "all_claims_met": claims["met"]}))
 
 
 if __name__ == "__main__":

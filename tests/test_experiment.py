@@ -22,9 +22,12 @@ from typer.testing import CliRunner
 
 from morlnav import api
 from morlnav.cli.main import app
+from morlnav.evaluate import pareto
+from morlnav.evaluate.claims import claim_weights, per_seed_vector_return
 from morlnav.evaluate.statistics import iqm_ci
 from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
 from morlnav.experiment.cells import read_progress
+from morlnav.report.experiment_report import claims_verdict
 from morlnav.runs.config import ConfigError
 
 runner = CliRunner()
@@ -363,7 +366,7 @@ def test_report_has_every_figure_and_table(report):
         assert f"(figures/{png})" in md
     assert "mo-td3_empty_tuned @ safety" in md and "mo-td3_empty_tuned @ speed" in md
     tex = (folder / "results.tex").read_text()
-    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 7
+    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 9
     assert "\\toprule" in tex and "td3\\_empty\\_tuned" in tex and "$\\pm$" in tex
     results = json.loads((folder / "results.json").read_text())
     assert set(results["cells"]) == {"dqn_empty_tuned", "td3_empty_tuned", "mo-td3_empty_tuned"}
@@ -372,6 +375,21 @@ def test_report_has_every_figure_and_table(report):
     per_seed = json.loads((out / "td3_empty_tuned" / "eval.json").read_text())["per_seed"]["success_rate"]
     assert results["cells"]["td3_empty_tuned"]["suite_iqm"]["success_rate"] == iqm_ci(per_seed)
     assert results["pooled_success"]["td3 (tuned)"] == {"stages": ["empty"], "seeds": 2, **iqm_ci([per_seed])}
+    # the claims: the front cached beside the run, at the claims' preferences, against both single-objective cells
+    front = json.loads((out / "mo-td3_empty_tuned" / "front.json").read_text())
+    assert np.allclose(front["weights"], claim_weights())
+    claims = results["claims"]["mo-td3_empty_tuned"]
+    assert set(claims["dominance"]) == {"dqn_empty_tuned", "td3_empty_tuned"}
+    td3 = json.loads((out / "td3_empty_tuned" / "eval.json").read_text())
+    want = pareto.dominance_margin(pareto.mean_points(front), per_seed_vector_return(td3).mean(axis=0))
+    assert claims["dominance"]["td3_empty_tuned"]["margin"] == pytest.approx(want)
+    assert claims["dominance"]["td3_empty_tuned"]["met"] == (want >= 0)
+    assert claims["steps_per_seed"] == results["cells"]["mo-td3_empty_tuned"]["env_steps"] / 2
+    verdict = claims_verdict(results["claims"])
+    assert verdict.startswith("**Verdict**") and ("**does not hold**" in verdict) == (not claims["met"])
+    assert verdict.split("), ")[-1].split(" (")[0] in md  # "**holds** for ..." or "**does not hold** for ..."
+    for title in ("Multi-objective claims, stage empty", "Fronts against the single-objective cells, stage empty"):
+        assert title in md
     # the evaluations are cached beside the runs and reused while the checkpoint is the same
     cache = out / "td3_empty_tuned" / "eval.json"
     stamp = cache.stat().st_mtime_ns

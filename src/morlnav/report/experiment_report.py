@@ -14,8 +14,11 @@ seeds), Fig. 7's panel per cell, the four best episodes beside the paper's, the 
 (mean ± 95% CI over seeds, and the interquartile mean with its stratified-bootstrap
 interval: :mod:`morlnav.evaluate.statistics`), each algorithm's success pooled over its
 stages, wall-clock and environment steps per cell, the paper's four
-findings checked one by one, and for multi-objective cells the comparison with the
-single-objective agents and the front with them on it.
+findings checked one by one, and for multi-objective cells the paper's claim checked
+(:mod:`morlnav.evaluate.claims`: the verdict in one sentence, the safety-heavy preference,
+the safety sweep, the front's quality and its dominance margin over each single-objective
+cell of its stage), the comparison with the single-objective agents and the front with
+them on it.
 """
 
 from __future__ import annotations
@@ -27,7 +30,17 @@ from pathlib import Path
 
 import numpy as np
 
-from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES
+from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, weight_grid
+from morlnav.evaluate.claims import (
+    CLAIM_GRID,
+    CLAIM_SWEEP,
+    SAFETY_MAX_COLLISIONS,
+    SAFETY_MIN_SUCCESS,
+    SPEARMAN_MAX,
+    claim_weights,
+    front_claims,
+    per_seed_vector_return,
+)
 from morlnav.evaluate.compare import COLUMNS as COMPARE_COLUMNS
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.statistics import format_iqm_ci, iqm_ci
@@ -54,7 +67,6 @@ from morlnav.sim.rewards import OBJECTIVES
 
 WINDOW = 100  # episodes per point, as the paper's curves
 TOP_N = 4
-FRONT_GRID = 3  # the front: the simplex grid with 3 partitions (20 preferences)
 PAPER_ALGOS = ("ddpg", "td3", "dqn")  # the paper's order of best reward
 COLLISION_WINDOW = 1000  # training episodes (per seed, the last ones) in which collisions are counted
 FREQUENT = 0.10  # "frequent": at least one training episode in ten ends in a collision
@@ -102,8 +114,8 @@ class _CellResults:
             prefs = cached(run_dir, record, "eval_preferences.json", key, lambda: {
                 p: evaluate_run(run_dir, episodes, weights=NAMED_PREFERENCES[p]) for p in others})
             self.preferences = {"balanced": self.eval, **{p: prefs[p] for p in others}}
-            self.front = cached(run_dir, record, "front.json", {**key, "grid": FRONT_GRID},
-                                lambda: evaluate_front_run(run_dir, grid=FRONT_GRID, episodes=episodes))
+            self.front = cached(run_dir, record, "front.json", {**key, "claims": [CLAIM_GRID, CLAIM_SWEEP]},
+                                lambda: evaluate_front_run(run_dir, claim_weights(), episodes=episodes))
 
     @property
     def name(self) -> str:
@@ -128,6 +140,10 @@ class _CellResults:
     @property
     def env_steps(self) -> int:
         return int(sum(self.record.get("total_steps", [])))
+
+    @property
+    def steps_per_seed(self) -> float:
+        return self.env_steps / max(len(self.record.get("total_steps", [])), 1)
 
     def vector_return(self) -> list[float]:
         return [self.eval["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
@@ -417,8 +433,9 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
         checked.add(f"**{f['finding']}** ({f['verdict']}), measured as: {f['measure']}.")
     sections.append(checked)
     multi = [c for c in cells if c.cfg.multi_objective]
+    claims = {c.name: cell_claims(c, cells) for c in multi}
     if multi:
-        sections.append(_multi_section(cells, multi, figures))
+        sections.append(_multi_section(cells, multi, figures, claims))
 
     title = f"morlnav experiment {exp.name}"
     when = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -429,7 +446,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
         intro.append("Not trained yet: " + ", ".join(c.name for c in exp.cells if c not in trained) + ".")
     paths = write_document(out, title, intro, sections, f"{title}: tables ({when})")
     paths.append(write_json({"experiment": exp.name, "episodes": episodes, "findings": found,
-                             "pooled_success": pooled,
+                             "pooled_success": pooled, "claims": claims,
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),
@@ -448,8 +465,93 @@ def _transfer_json(c: _CellResults) -> dict:
     return {"mujoco": comparison["mujoco"]["across_seeds"], "gap": comparison["gap"]}
 
 
-def _multi_section(cells: list[_CellResults], multi: list[_CellResults], figures: Path) -> Section:
-    section = Section("Multi-objective cells")
+def cell_claims(c: _CellResults, cells: list[_CellResults]) -> dict:
+    """The claims of :mod:`morlnav.evaluate.claims` for the multi-objective cell ``c``
+    against every single-objective cell of its stage, with both sides' steps per seed."""
+    against = [o for o in cells if o.stage == c.stage and not o.cfg.multi_objective]
+    claims = front_claims(c.front, {o.name: per_seed_vector_return(o.eval) for o in against})
+    for o in against:
+        claims["dominance"][o.name]["steps_per_seed"] = o.steps_per_seed
+    return {**claims, "steps_per_seed": c.steps_per_seed}
+
+
+def _pct(agg: dict) -> str:
+    return format_mean_ci(agg, percent=True, digits=1)
+
+
+def _misses(claims: dict) -> list[str]:
+    """What a cell's claims missed, in words."""
+    out = []
+    safe = claims["safety_heavy"]
+    if not safe["met"]:
+        out.append(f"safety-heavy {_pct(safe['success_rate'])} success / {_pct(safe['collision_rate'])} collisions")
+    if not claims["sweep"]["met"]:
+        out.append(f"sweep Spearman {_fmt(claims['sweep']['spearman'], 2)}")
+    out += [f"{name} not dominated ({_fmt(d['margin'], 3)})" for name, d in claims["dominance"].items() if not d["met"]]
+    return out
+
+
+def claims_verdict(claims: dict[str, dict]) -> str:
+    """The paper's claim judged over the multi-objective cells ``{name: cell_claims}``, in one sentence."""
+    held = [name for name, c in claims.items() if c["met"]]
+    missed = [f"{name} ({'; '.join(_misses(c))})" for name, c in claims.items() if not c["met"]]
+    head = ("**Verdict**: the paper's claim, that a multi-objective learner gives safer, better trade-offs than a "
+            "scalar-reward agent (its safety-heavy preference at most "
+            f"{format_number(SAFETY_MAX_COLLISIONS, 0, True)} collisions with at least "
+            f"{format_number(SAFETY_MIN_SUCCESS, 0, True)} success, collisions falling with the safety weight, "
+            f"Spearman at most {_fmt(SPEARMAN_MAX, 1)}, and its front dominating or meeting every single-objective "
+            "cell of its stage), ")
+    if not missed:
+        return head + f"**holds** for every multi-objective cell ({', '.join(held)})."
+    if not held:
+        return head + f"**does not hold** for any multi-objective cell: missed by {', '.join(missed)}."
+    return head + f"**holds** for {', '.join(held)} and **does not hold** for {', '.join(missed)}."
+
+
+def _claims_table(stage: str, multi: list[_CellResults], claims: dict[str, dict]) -> Table:
+    rows = []
+    for c in multi:
+        k = claims[c.name]
+        safe, sweep, grid = k["safety_heavy"], k["sweep"], k["grid"]
+        rows.append([c.name, _fmt(k["steps_per_seed"]), _pct(safe["success_rate"]), _pct(safe["collision_rate"]),
+                     "met" if safe["met"] else "**not met**",
+                     " → ".join(format_number(x, 1, True) for x in sweep["collision_rate"]),
+                     f"{_fmt(sweep['spearman'], 2)} ({'met' if sweep['met'] else '**not met**'})",
+                     format_mean_ci(grid["hypervolume"], digits=3), format_mean_ci(grid["expected_utility"], digits=3)])
+    w = " → ".join(format_number(x, 1) for x in claims[multi[0].name]["sweep"]["w_safety"])
+    return Table(f"Multi-objective claims, stage {stage}",
+                 ["agent", "steps per seed", "safety-heavy success", "safety-heavy collisions", "target",
+                  f"collisions over the safety sweep (weight {w})", "Spearman", "hypervolume", "EU"],
+                 rows, f"claims-{stage}",
+                 f"Safety-heavy: the preference (0.1, 0.7, 0.1, 0.1), target at most "
+                 f"{format_number(SAFETY_MAX_COLLISIONS, 0, True)} collisions with at least "
+                 f"{format_number(SAFETY_MIN_SUCCESS, 0, True)} success; the sweep's target a Spearman rank "
+                 f"correlation of at most {_fmt(SPEARMAN_MAX, 1)}; hypervolume and expected utility over the "
+                 f"{len(weight_grid(CLAIM_GRID))}-preference grid (normalised returns; mean ± 95% CI over seeds).")
+
+
+def _dominance_table(stage: str, multi: list[_CellResults], claims: dict[str, dict]) -> Table:
+    rows = []
+    for c in multi:
+        for name, d in claims[c.name]["dominance"].items():
+            rows.append([c.name, name, _fmt(claims[c.name]["steps_per_seed"]), _fmt(d["steps_per_seed"]),
+                         f"{_fmt(d['margin'], 3)} [{_fmt(d['low'], 3)}, {_fmt(d['high'], 3)}]",
+                         "yes" if d["met"] else "**no**"])
+    return Table(f"Fronts against the single-objective cells, stage {stage}",
+                 ["front", "single-objective cell", "its steps per seed", "their steps per seed",
+                  "dominance margin [95% CI]", "dominated or met"], rows, f"dominance-{stage}",
+                 "Dominance margin: for the front's best point (all its preferences, means over seeds), how far it is "
+                 "above the agent in the objective where it is furthest behind, normalised units; at least 0: "
+                 "dominated or met. The interval: the bootstrap over both runs' seeds. Equal environment steps only "
+                 "where the two step columns agree.")
+
+
+def _multi_section(cells: list[_CellResults], multi: list[_CellResults], figures: Path,
+                   claims: dict[str, dict]) -> Section:
+    section = Section("Multi-objective cells").add(claims_verdict(claims))
+    for stage in sorted({c.stage for c in multi}):
+        on_stage = [c for c in multi if c.stage == stage]
+        section.add(_claims_table(stage, on_stage, claims), _dominance_table(stage, on_stage, claims))
     for stage in sorted({c.stage for c in multi}):
         on_stage = [c for c in cells if c.stage == stage]
         section.add(_compare_table(stage, on_stage))
