@@ -161,8 +161,9 @@ def test_each_algorithm_has_only_its_own_settings():
     keys = {name: set(f.name for f in dataclasses.fields(a.settings)) for name, a in ALGORITHMS.items()}
     assert "policy_delay" in keys["td3"] and "policy_delay" not in keys["ddpg"] | keys["dqn"]
     assert "tau" not in keys["dqn"] and "eps_decay" not in keys["td3"]
-    assert keys["mo-td3"] == keys["td3"] | {"component_scale", "relabel_weights"}
-    assert keys["envelope-dqn"] == keys["dqn"] | {"component_scale", "relabel_weights", "homotopy_steps"}
+    assert keys["mo-td3"] == keys["td3"] | {"component_scale", "relabel_weights", "preference_alpha"}
+    assert keys["envelope-dqn"] == keys["dqn"] | {"component_scale", "relabel_weights", "preference_alpha",
+                                                  "homotopy_steps"}
     shared = set(f.name for f in dataclasses.fields(AgentSettings))
     assert all(shared <= k for k in keys.values())
 

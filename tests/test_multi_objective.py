@@ -148,11 +148,38 @@ def test_sampled_weights_cover_the_simplex():
     assert w.max() > 0.9 and np.mean(w.max(axis=1) > 0.6) > 0.05  # reaches near the corners
 
 
+@pytest.mark.parametrize("alpha, variance", [(0.25, 3 / 32), (1.0, 3 / 80), (4.0, 3 / 272)])
+def test_preference_alpha_moves_the_draws_to_the_corners_or_the_centre(alpha, variance):
+    """Dirichlet(a, a, a, a): each weight is Beta(a, 3a), variance 3a^2 / ((4a)^2 (4a + 1)) =
+    3 / (16 (4a + 1)): 3/32 at a = 1/4 (the draws crowd the corners and edges), 3/80 at 1."""
+    w = np.asarray(sample_weights(jax.random.PRNGKey(3), (20000,), alpha))
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(w.mean(axis=0), 0.25, atol=0.01)
+    np.testing.assert_allclose(w.var(axis=0), variance, rtol=0.06)
+
+
+@pytest.mark.parametrize("algo", ["mo-td3", "mo-ddpg", "envelope-dqn"])
+def test_every_multi_objective_agent_draws_its_preferences_with_preference_alpha(algo):
+    key = jax.random.PRNGKey(5)
+    cfg = build_config(algo, "empty", settings={"agent.preference_alpha": 0.25, "agent.hidden": [8, 8]})
+    agent = make_agent(algo, cfg.agent)
+    state = agent.episode_start(agent.init(jax.random.PRNGKey(0)), key)
+    np.testing.assert_array_equal(np.asarray(agent.preference(state)), np.asarray(sample_weights(key, (), 0.25)))
+    default = make_agent(algo, build_config(algo, "empty", settings={"agent.hidden": [8, 8]}).agent)
+    state = default.episode_start(default.init(jax.random.PRNGKey(0)), key)  # 1 by default: today's draws
+    np.testing.assert_array_equal(np.asarray(default.preference(state)),
+                                  np.asarray(jax.random.dirichlet(key, jnp.ones(4, jnp.float32))))
+    with pytest.raises(ConfigError, match="agent.preference_alpha"):
+        build_config(algo, "empty", settings={"agent.preference_alpha": 0})
+
+
 def test_relabel_repeats_each_transition_with_its_own_weights():
     batch = Batch(jnp.arange(3.0)[:, None], jnp.zeros((3, 2)), jnp.zeros((3, 4)), jnp.zeros((3, 1)), jnp.zeros(3))
     rep, w = relabel(jax.random.PRNGKey(1), batch, 2)
     np.testing.assert_array_equal(np.asarray(rep.obs[:, 0]), [0, 0, 1, 1, 2, 2])
     assert w.shape == (6, 4) and not np.allclose(w[0], w[1])
+    _, corners = relabel(jax.random.PRNGKey(1), batch, 2, 0.25)  # the draws of sample_weights with its alpha
+    np.testing.assert_array_equal(np.asarray(corners), np.asarray(sample_weights(jax.random.PRNGKey(1), (6,), 0.25)))
 
 
 def test_scalarise_undoes_the_component_scale():

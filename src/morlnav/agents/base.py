@@ -47,6 +47,10 @@ class MultiObjectiveSettings(AgentSettings):
     component_scale: tuple[float, ...] = setting((1.0,) * N_OBJECTIVES, length=N_OBJECTIVES, item_gt=0.0,
                                                  note=", ".join(OBJECTIVES))
     relabel_weights: int = setting(2, ge=1)  # preferences each sampled transition is trained under (batch x this)
+    # Dirichlet concentration of the preferences drawn for episodes and relabelling: 1 is
+    # uniform on the simplex; below 1 the draws crowd its corners and edges (the extreme
+    # preferences, which uniform draws rarely reach), above 1 its centre.
+    preference_alpha: float = setting(1.0, gt=0.0)
 
 
 class Agent(NamedTuple):

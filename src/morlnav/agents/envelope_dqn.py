@@ -91,7 +91,7 @@ def make(cfg: EnvelopeSettings) -> Agent:
     def init(key):
         k_q, k_w = jax.random.split(key)
         q = mlp_init(k_q, sizes)
-        return EnvelopeState(q, q, tx.init(q), jnp.int32(0), sample_weights(k_w))
+        return EnvelopeState(q, q, tx.init(q), jnp.int32(0), sample_weights(k_w, alpha=cfg.preference_alpha))
 
     def greedy_index(q, obs, w):
         return jnp.argmax(scalarise(w[..., None, :], q_values(q, obs, w), cfg.component_scale), axis=-1)
@@ -111,7 +111,7 @@ def make(cfg: EnvelopeSettings) -> Agent:
         return discrete_action(i), i.astype(jnp.float32)[None]
 
     def episode_start(state, key):
-        return state._replace(w=sample_weights(key))
+        return state._replace(w=sample_weights(key, alpha=cfg.preference_alpha))
 
     def loss_fn(q, state, batch, w, lam):
         b = batch.reward.shape[0] // n_relabel
@@ -132,7 +132,7 @@ def make(cfg: EnvelopeSettings) -> Agent:
         return (1.0 - lam) * vector_loss + lam * scalar_loss
 
     def update(state, batch, key):
-        batch, w = relabel(key, batch, n_relabel)
+        batch, w = relabel(key, batch, n_relabel, cfg.preference_alpha)
         lam = homotopy_lambda(cfg, state.updates)
         loss, grads = jax.value_and_grad(loss_fn)(state.q, state, batch, w, lam)
         changes, opt = tx.update(grads, state.opt, state.q)

@@ -74,10 +74,14 @@ def make(cfg: MODDPGSettings) -> Agent:
         actor = mlp_init(k_a, [IN_DIM, *cfg.hidden, ACT_DIM])
         critic = critic_init(k_c, IN_DIM, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES)
         return MODDPGState(actor, critic, actor, critic, tx_actor.init(actor), tx.init(critic),
-                           jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0), sample_weights(k_w))
+                           jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),
+                           sample_weights(k_w, alpha=cfg.preference_alpha))
 
     def explore(state, obs, key, step):
         return noise.explore(cfg, state, with_weights(obs, state.w), key)
+
+    def episode_start(state, key):
+        return noise.restart_with_preference(state, key, cfg.preference_alpha)
 
     def critic_loss_fn(critic, state, batch, w):
         sw_next = with_weights(batch.next_obs, w)
@@ -91,7 +95,7 @@ def make(cfg: MODDPGSettings) -> Agent:
         return -jnp.mean(scalarise(w, critic_apply(critic, sw, actor_apply(actor, sw)), cfg.component_scale))
 
     def update(state, batch, key):
-        batch, w = relabel(key, batch, cfg.relabel_weights)
+        batch, w = relabel(key, batch, cfg.relabel_weights, cfg.preference_alpha)
         c_loss, c_grads = jax.value_and_grad(critic_loss_fn)(state.critic, state, batch, w)
         c_changes, critic_opt = tx.update(c_grads, state.critic_opt, state.critic)
         critic = optax.apply_updates(state.critic, c_changes)
@@ -105,7 +109,7 @@ def make(cfg: MODDPGSettings) -> Agent:
 
     return Agent(
         name="mo-ddpg", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
-        random_action=uniform_continuous, episode_start=noise.restart_with_preference, update=update,
+        random_action=uniform_continuous, episode_start=episode_start, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
         episode_state=("noise", "w"),

@@ -88,10 +88,14 @@ def make(cfg: MOTD3Settings) -> Agent:
         actor = mlp_init(k_a, [IN_DIM, *cfg.hidden, ACT_DIM])
         critics = tuple(critic_init(k, IN_DIM, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES) for k in (k_c1, k_c2))
         return MOTD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
-                          jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0), sample_weights(k_w))
+                          jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),
+                          sample_weights(k_w, alpha=cfg.preference_alpha))
 
     def explore(state, obs, key, step):
         return noise.explore(cfg, state, with_weights(obs, state.w), key)
+
+    def episode_start(state, key):
+        return noise.restart_with_preference(state, key, cfg.preference_alpha)
 
     def critic_loss_fn(critics, state, batch, w, key):
         sw_next = with_weights(batch.next_obs, w)
@@ -111,7 +115,7 @@ def make(cfg: MOTD3Settings) -> Agent:
 
     def update(state, batch, key):
         k_w, k_noise = jax.random.split(key)
-        batch, w = relabel(k_w, batch, n_relabel)
+        batch, w = relabel(k_w, batch, n_relabel, cfg.preference_alpha)
         c_loss, grads = jax.value_and_grad(critic_loss_fn)(state.critics, state, batch, w, k_noise)
         changes, critic_opt = tx.update(grads, state.critic_opt, state.critics)
         state = state._replace(critics=optax.apply_updates(state.critics, changes), critic_opt=critic_opt,
@@ -122,7 +126,7 @@ def make(cfg: MOTD3Settings) -> Agent:
 
     return Agent(
         name="mo-td3", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
-        random_action=uniform_continuous, episode_start=noise.restart_with_preference, update=update,
+        random_action=uniform_continuous, episode_start=episode_start, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
         episode_state=("noise", "w"),

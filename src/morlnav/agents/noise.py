@@ -52,7 +52,7 @@ def restart(state, key=None):
     return state._replace(noise=jnp.zeros_like(state.noise))
 
 
-def restart_with_preference(state, key):
+def restart_with_preference(state, key, alpha: float = 1.0):
     """A new episode of a preference-conditioned learner: OU restarted, a new preference
-    ``w`` drawn from the whole simplex."""
-    return restart(state)._replace(w=sample_weights(key))
+    ``w`` drawn from the whole simplex (Dirichlet ``alpha``)."""
+    return restart(state)._replace(w=sample_weights(key, alpha=alpha))

@@ -37,9 +37,10 @@ class PreferenceError(ValueError):
     """Bad preference weights; the message says what is allowed."""
 
 
-def sample_weights(key, shape: tuple[int, ...] = ()) -> jax.Array:
-    """Weights drawn uniformly from the whole simplex (Dirichlet(1, 1, 1, 1)), ``shape + (4,)``."""
-    return jax.random.dirichlet(key, jnp.ones(N_OBJECTIVES, jnp.float32), shape)
+def sample_weights(key, shape: tuple[int, ...] = (), alpha: float = 1.0) -> jax.Array:
+    """Weights drawn from the whole simplex, Dirichlet(alpha, alpha, alpha, alpha) (1:
+    uniform; below 1 towards the corners and edges), ``shape + (4,)``."""
+    return jax.random.dirichlet(key, jnp.full(N_OBJECTIVES, alpha, jnp.float32), shape)
 
 
 def scalarise(w, q, component_scale: Sequence[float]):
@@ -122,10 +123,11 @@ def parse_weights(text: str) -> np.ndarray:
     return check_weights(values, "--weights")
 
 
-def relabel(key, batch, k: int):
+def relabel(key, batch, k: int, alpha: float = 1.0):
     """Each of a batch's ``B`` transitions repeated ``k`` times, each copy with its own
-    preference drawn from the whole simplex: ``(batch of B*k, weights (B*k, 4))``
+    preference drawn from the whole simplex (:func:`sample_weights` with ``alpha``):
+    ``(batch of B*k, weights (B*k, 4))``
     (transition ``i``'s copies are rows ``i*k .. i*k + k - 1``)."""
     rows = jax.tree_util.tree_leaves(batch)[0].shape[0]
     repeated = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), batch)
-    return repeated, sample_weights(key, (rows * k,))
+    return repeated, sample_weights(key, (rows * k,), alpha)

@@ -6,3 +6,4 @@ agent.tau: {low: 0.002, high: 0.02, log: true}
 agent.noise_sigma: {low: 0.05, high: 0.4}
 agent.relabel_weights: {choices: [1, 2, 4]}
 agent.train_every: {choices: [2, 4, 8]}
+agent.preference_alpha: {low: 0.2, high: 1.0, log: true}  # below 1: more extreme preferences
