@@ -538,7 +538,7 @@ def _dominance_table(stage: str, multi: list[_CellResults], claims: dict[str, di
                          f"{_fmt(d['margin'], 3)} [{_fmt(d['low'], 3)}, {_fmt(d['high'], 3)}]",
                          "yes" if d["met"] else "**no**"])
     return Table(f"Fronts against the single-objective cells, stage {stage}",
-                 ["front", "single-objective cell", "its steps per seed", "their steps per seed",
+                 ["front", "single-objective cell", "front's steps per seed", "cell's steps per seed",
                   "dominance margin [95% CI]", "dominated or met"], rows, f"dominance-{stage}",
                  "Dominance margin: for the front's best point (all its preferences, means over seeds), how far it is "
                  "above the agent in the objective where it is furthest behind, normalised units; at least 0: "
