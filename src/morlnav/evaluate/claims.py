@@ -25,7 +25,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
-from morlnav.evaluate.pareto import FRONT_METRICS, IDEAL_POINT, REFERENCE_POINT, front_metrics
+from morlnav.evaluate.pareto import FRONT_METRICS, dominance_margins, front_metrics
 from morlnav.evaluate.suite import mean_ci95
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -53,12 +53,6 @@ def per_seed_vector_return(summary: dict) -> np.ndarray:
     return np.array([summary["per_seed"][f"return_{c}"] for c in OBJECTIVES], np.float64).T
 
 
-def _margins(front: np.ndarray, agent: np.ndarray) -> np.ndarray:
-    """Dominance margins of fronts ``(..., W, 4)`` over points ``(..., 4)``, vectorised."""
-    gaps = (front - agent[..., None, :]) / (IDEAL_POINT - REFERENCE_POINT)
-    return gaps.min(axis=-1).max(axis=-1)
-
-
 def dominance_margin_ci(front_points, agent_points, resamples: int = RESAMPLES, level: float = 0.95,
                         seed: int = 0) -> dict[str, float]:
     """The dominance margin of the seed-mean front over the seed-mean agent, and its
@@ -78,10 +72,10 @@ def dominance_margin_ci(front_points, agent_points, resamples: int = RESAMPLES, 
     rng = np.random.default_rng(seed)
     f_idx = rng.integers(0, front.shape[0], (resamples, front.shape[0]))
     a_idx = rng.integers(0, agent.shape[0], (resamples, agent.shape[0]))
-    boot = _margins(front[f_idx].mean(axis=1), agent[a_idx].mean(axis=1))
+    boot = dominance_margins(front[f_idx].mean(axis=1), agent[a_idx].mean(axis=1))
     tail = (1 - level) / 2 * 100
     low, high = np.percentile(boot, [tail, 100 - tail])
-    return {"margin": float(_margins(front.mean(axis=0), agent.mean(axis=0))), "low": float(low),
+    return {"margin": float(dominance_margins(front.mean(axis=0), agent.mean(axis=0))), "low": float(low),
             "high": float(high)}
 
 

@@ -105,10 +105,14 @@ def dominance_margin(raw_front, raw_point) -> float:
     objective, in normalised units: ``max_p min_i (p_i - q_i) / (ideal_i - reference_i)``.
     ``>= 0``: some front point weakly dominates (dominates or meets) the point; ``< 0``:
     none does, and the magnitude says by how much the closest one falls short."""
-    front = _points(raw_front)
-    q = np.asarray(raw_point, np.float64)
-    gaps = (front - q) / (IDEAL_POINT - REFERENCE_POINT)
-    return float(np.max(np.min(gaps, axis=1)))
+    return float(dominance_margins(_points(raw_front), np.asarray(raw_point, np.float64)))
+
+
+def dominance_margins(raw_fronts, raw_points) -> np.ndarray:
+    """:func:`dominance_margin` over batches: fronts ``(..., n, m)`` against points
+    ``(..., m)`` (the same leading axes), unchecked (the bootstrap's inner loop)."""
+    gaps = (np.asarray(raw_fronts) - np.asarray(raw_points)[..., None, :]) / (IDEAL_POINT - REFERENCE_POINT)
+    return gaps.min(axis=-1).max(axis=-1)
 
 
 def front_metrics(raw_points, weights) -> dict[str, float]:
