@@ -16,6 +16,7 @@ import dataclasses
 
 from morlnav.agents import ddpg, dqn, envelope_dqn, mo_ddpg, mo_td3, td3
 from morlnav.agents.base import Agent, AgentSettings, Algorithm, MultiObjectiveSettings, with_preference
+from morlnav.sim.core import OBS_SIZE
 
 ALGORITHMS: dict[str, Algorithm] = {}
 
@@ -70,9 +71,14 @@ def settings_for(name: str, settings=None):
     return cls(**{k: getattr(settings, k) for k in theirs})
 
 
-def make_agent(name: str, settings=None) -> Agent:
-    """The agent ``name`` (a registered algorithm) built from ``settings`` (see :func:`settings_for`)."""
-    return get_algorithm(name).make(settings_for(name, settings))
+def make_agent(name: str, settings=None, obs_size: int = OBS_SIZE) -> Agent:
+    """The agent ``name`` (a registered algorithm) built from ``settings`` (see
+    :func:`settings_for`) for observations of ``obs_size`` values (44, the reference's; an
+    env's ``params.observation_size`` with ``scan_history > 1``)."""
+    algorithm = get_algorithm(name)
+    if obs_size == OBS_SIZE:  # an algorithm registered before observations could grow takes none
+        return algorithm.make(settings_for(name, settings))
+    return algorithm.make(settings_for(name, settings), obs_size=obs_size)
 
 
 __all__ = ["ALGORITHMS", "Agent", "AgentSettings", "Algorithm", "MultiObjectiveSettings", "get_algorithm",

@@ -163,7 +163,8 @@ class Algorithm:
     (:func:`morlnav.agents.register`).
 
     - ``name``: what ``--algo`` takes;
-    - ``make(settings) -> Agent``: builds the agent from an instance of ``settings``;
+    - ``make(settings, obs_size=44) -> Agent``: builds the agent from an instance of
+      ``settings`` for observations of ``obs_size`` values (passed only when it is not 44);
     - ``settings``: its settings dataclass (an :class:`AgentSettings` subclass, fields made
       with :func:`morlnav.settings.setting`);
     - ``extends``: the algorithm whose preset sections apply first (``td3`` for ``mo-td3``);

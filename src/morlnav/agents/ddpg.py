@@ -56,14 +56,14 @@ def td_target(cfg: DDPGSettings, q_next, reward, done):
     return reward + cfg.gamma * (1.0 - done) * q_next
 
 
-def make(cfg: DDPGSettings) -> Agent:
+def make(cfg: DDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
     def init(key):
         k_a, k_c = jax.random.split(key)
-        actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
-        critic = critic_init(k_c, OBS_SIZE, ACT_DIM, cfg.hidden)
+        actor = mlp_init(k_a, [obs_size, *cfg.hidden, ACT_DIM])
+        critic = critic_init(k_c, obs_size, ACT_DIM, cfg.hidden)
         return DDPGState(actor, critic, actor, critic, tx_actor.init(actor), tx.init(critic),
                          jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
 

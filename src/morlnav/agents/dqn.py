@@ -64,9 +64,9 @@ def td_target(cfg: DQNSettings, q_target_next, q_online_next, reward, done):
     return reward + cfg.gamma * (1.0 - done) * best
 
 
-def make(cfg: DQNSettings) -> Agent:
+def make(cfg: DQNSettings, obs_size: int = OBS_SIZE) -> Agent:
     tx = optimiser(cfg)
-    sizes = [OBS_SIZE, *cfg.hidden, N_ACTIONS]
+    sizes = [obs_size, *cfg.hidden, N_ACTIONS]
 
     def init(key):
         q = mlp_init(key, sizes)

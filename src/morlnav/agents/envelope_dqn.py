@@ -34,7 +34,6 @@ from morlnav.settings import setting
 from morlnav.sim.core import N_DISCRETE, OBS_SIZE, discrete_action
 
 N_ACTIONS = N_DISCRETE
-IN_DIM = OBS_SIZE + N_OBJECTIVES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,9 +82,10 @@ def homotopy_lambda(cfg: EnvelopeSettings, updates):
     return jnp.clip(jnp.asarray(updates, jnp.float32) / cfg.homotopy_steps, 0.0, 1.0)
 
 
-def make(cfg: EnvelopeSettings) -> Agent:
+def make(cfg: EnvelopeSettings, obs_size: int = OBS_SIZE) -> Agent:
+    in_dim = obs_size + N_OBJECTIVES  # the observation, then the preference
     tx = optimiser(cfg)
-    sizes = [IN_DIM, *cfg.hidden, N_ACTIONS * N_OBJECTIVES]
+    sizes = [in_dim, *cfg.hidden, N_ACTIONS * N_OBJECTIVES]
     n_relabel = cfg.relabel_weights
 
     def init(key):

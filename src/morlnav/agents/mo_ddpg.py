@@ -40,7 +40,6 @@ from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, sc
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
-IN_DIM = OBS_SIZE + N_OBJECTIVES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,14 +64,15 @@ def td_target(cfg: MODDPGSettings, q_next, reward, done):
     return reward + cfg.gamma * (1.0 - done)[..., None] * q_next
 
 
-def make(cfg: MODDPGSettings) -> Agent:
+def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
+    in_dim = obs_size + N_OBJECTIVES  # the observation, then the preference
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
     def init(key):
         k_a, k_c, k_w = jax.random.split(key, 3)
-        actor = mlp_init(k_a, [IN_DIM, *cfg.hidden, ACT_DIM])
-        critic = critic_init(k_c, IN_DIM, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES)
+        actor = mlp_init(k_a, [in_dim, *cfg.hidden, ACT_DIM])
+        critic = critic_init(k_c, in_dim, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES)
         return MODDPGState(actor, critic, actor, critic, tx_actor.init(actor), tx.init(critic),
                            jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),
                            sample_weights(k_w, alpha=cfg.preference_alpha))

@@ -47,7 +47,6 @@ from morlnav.agents.td3 import TD3Settings, actor_due, delayed_actor_step, smoot
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
-IN_DIM = OBS_SIZE + N_OBJECTIVES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,15 +77,16 @@ def td_target(cfg: MOTD3Settings, w, q1_next, q2_next, reward, done):
     return reward + cfg.gamma * (1.0 - done)[..., None] * pessimistic_twin(w, q1_next, q2_next, cfg.component_scale)
 
 
-def make(cfg: MOTD3Settings) -> Agent:
+def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE) -> Agent:
+    in_dim = obs_size + N_OBJECTIVES  # the observation, then the preference
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
     n_relabel = cfg.relabel_weights
 
     def init(key):
         k_a, k_c1, k_c2, k_w = jax.random.split(key, 4)
-        actor = mlp_init(k_a, [IN_DIM, *cfg.hidden, ACT_DIM])
-        critics = tuple(critic_init(k, IN_DIM, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES) for k in (k_c1, k_c2))
+        actor = mlp_init(k_a, [in_dim, *cfg.hidden, ACT_DIM])
+        critics = tuple(critic_init(k, in_dim, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES) for k in (k_c1, k_c2))
         return MOTD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
                           jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),
                           sample_weights(k_w, alpha=cfg.preference_alpha))

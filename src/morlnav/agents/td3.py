@@ -83,14 +83,14 @@ def delayed_actor_step(cfg: TD3Settings, tx_actor, state, loss_fn, *loss_args):
     return state, a_loss
 
 
-def make(cfg: TD3Settings) -> Agent:
+def make(cfg: TD3Settings, obs_size: int = OBS_SIZE) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
 
     def init(key):
         k_a, k_c1, k_c2 = jax.random.split(key, 3)
-        actor = mlp_init(k_a, [OBS_SIZE, *cfg.hidden, ACT_DIM])
-        critics = (critic_init(k_c1, OBS_SIZE, ACT_DIM, cfg.hidden), critic_init(k_c2, OBS_SIZE, ACT_DIM, cfg.hidden))
+        actor = mlp_init(k_a, [obs_size, *cfg.hidden, ACT_DIM])
+        critics = (critic_init(k_c1, obs_size, ACT_DIM, cfg.hidden), critic_init(k_c2, obs_size, ACT_DIM, cfg.hidden))
         return TD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
                         jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
 

@@ -25,7 +25,7 @@ from morlnav.runs import env_params, load_policy
 from morlnav.runs.checkpoint import CheckpointError
 from morlnav.runs.config import ConfigError
 from morlnav.settings import as_dict
-from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE, REST_ACTION
+from morlnav.sim.core import DISCRETE_ACTIONS, REST_ACTION
 from morlnav.sim.rewards import OBJECTIVES
 
 FORMAT = 1
@@ -74,12 +74,14 @@ def policy_description(cfg, agent, layers, seed_index: int, preference) -> dict:
         "network": {"sizes": sizes, "hidden_activation": "relu", "output": "linear" if agent.discrete else "tanh",
                     "layers": [{"w": f"layer{i}_w", "b": f"layer{i}_b"} for i in range(len(layers))]},
         "observation": {
-            "size": OBS_SIZE, "beams": params.n_beams, "beam_angles": "beam k at k * 360 / beams degrees, beam 0 "
+            "size": params.observation_size, "scan_history": params.scan_history, "beams": params.n_beams, "beam_angles": "beam k at k * 360 / beams degrees, beam 0 "
             "straight ahead, counter-clockwise", "range_min": params.lidar_min, "range_max": params.lidar_max,
             "goal_distance_norm": params.goal_distance_norm, "goal_angle_norm": float(np.pi),
             "layout": [f"beams[0..{params.n_beams - 1}] / range_max (clipped to [range_min, range_max] first)",
                        "min(goal distance / goal_distance_norm, 1)", "goal angle in the robot frame / pi",
-                       "previous normalised action a0", "previous normalised action a1"],
+                       "previous normalised action a0", "previous normalised action a1"]
+            + [f"beams[0..{params.n_beams - 1}] / range_max of the observation {i} control step(s) before "
+               "(the first observation after a start or a standstill: its own)" for i in range(1, params.scan_history)],
             "rest_action": list(REST_ACTION)},
         "actions": actions,
         "preference": pref,

@@ -10,7 +10,8 @@ Python >= 3.8 with NumPy >= 1.17 (a TurtleBot3's Ubuntu 22.04 / ROS 2 Humble: Py
   turns it into ``(v m/s, omega rad/s)``.
 - :func:`convert_scan` maps any LaserScan (any beam count, any ``angle_min``) to the
   policy's 40 beams, by angle.
-- :func:`observation` builds the 44 values from beams, pose, goal and the previous action.
+- :func:`observation` builds the 44 values from beams, pose, goal and the previous action
+  (and, for a policy trained with ``scan_history > 1``, the scans of the previous ticks).
 - :class:`Supervisor` decides when the robot must stand still; :class:`Controller` puts
   it all together for a node: messages in, one command per control tick out.
 """
@@ -89,7 +90,8 @@ class Policy:
         return (w / w.sum()).astype(np.float32)
 
     def act(self, obs, preference=None) -> np.ndarray:
-        """The normalised action ``(a0, a1)`` of ``obs`` (44 values, or a batch ``(n, 44)``)."""
+        """The normalised action ``(a0, a1)`` of ``obs`` (``observation.size`` values, 44 by
+        default, or a batch ``(n, size)``)."""
         obs = np.asarray(obs, np.float32)
         w = self.check_preference(preference)
         x = obs if w is None else np.concatenate([obs, np.broadcast_to(w, (*obs.shape[:-1], w.shape[0]))], -1)
@@ -156,6 +158,12 @@ def load(folder: str) -> Policy:
     default = np.asarray(_field(meta, "preference.default"), np.float64) if dim else None
     scale = np.asarray(meta["preference"].get("component_scale") or [1.0] * dim, np.float32) if dim else None
     obs_size = int(_field(meta, "observation.size"))
+    history, beams = meta["observation"].get("scan_history", 1), _field(meta, "observation.beams")
+    if isinstance(history, bool) or not isinstance(history, int) or history < 1:
+        raise PolicyFormatError(f"{POLICY_JSON}: observation.scan_history must be an integer >= 1; got {history!r}")
+    if obs_size != beams * history + 4:
+        raise PolicyFormatError(f"{POLICY_JSON}: observation.size {obs_size} is not beams x scan_history + 4 "
+                                f"= {beams * history + 4}")
     if sizes[0] != obs_size + dim:
         raise PolicyFormatError(f"{POLICY_NPZ}: the network takes {sizes[0]} inputs; observation.size + "
                                 f"preference.dim = {obs_size + dim}")
@@ -251,12 +259,26 @@ def goal_polar(x: float, y: float, yaw: float, goal_x: float, goal_y: float) -> 
     return math.hypot(dx, dy), float(_wrap(math.atan2(dy, dx) - yaw))
 
 
-def observation(meta_obs: dict, beams, goal_distance: float, goal_angle: float, prev_action) -> np.ndarray:
-    """The policy's 44 values: beams / range_max, goal distance / its norm (clipped to 1),
-    goal angle / pi, the previous normalised action (``meta_obs``: policy.json's ``observation``)."""
-    scan = np.clip(np.asarray(beams, np.float64) / meta_obs["range_max"], 0.0, 1.0)
+def scan_history(meta_obs: dict) -> int:
+    """Scans per observation (policy.json ``observation.scan_history``; 1 when absent)."""
+    return int(meta_obs.get("scan_history", 1))
+
+
+def normalised_scan(meta_obs: dict, beams) -> np.ndarray:
+    """The beams as the policy sees them: ``beams / range_max``, clipped to [0, 1]."""
+    return np.clip(np.asarray(beams, np.float64) / meta_obs["range_max"], 0.0, 1.0)
+
+
+def observation(meta_obs: dict, beams, goal_distance: float, goal_angle: float, prev_action,
+                past=()) -> np.ndarray:
+    """The policy's values: beams / range_max, goal distance / its norm (clipped to 1),
+    goal angle / pi, the previous normalised action (44 values), then ``past``: the
+    normalised scans (:func:`normalised_scan`) of the previous ``scan_history - 1``
+    observations, newest first (``meta_obs``: policy.json's ``observation``)."""
+    scan = normalised_scan(meta_obs, beams)
     d = min(max(goal_distance / meta_obs["goal_distance_norm"], 0.0), 1.0)
-    return np.concatenate([scan, [d, goal_angle / np.pi], np.asarray(prev_action, np.float64)]).astype(np.float32)
+    return np.concatenate([scan, [d, goal_angle / np.pi], np.asarray(prev_action, np.float64),
+                           *[np.asarray(p, np.float64) for p in past]]).astype(np.float32)
 
 
 def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
@@ -375,6 +397,10 @@ class Controller:
         self.pose = None  # (x, y, yaw)
         self.odom_time = None
         self.prev_action = REST_ACTION
+        # The normalised scans of the ticks before this one, newest first (scan_history > 1);
+        # None after a standstill or a new goal: the next observation starts its history, as
+        # an episode's first observation does in training (its past is its own scan).
+        self.past = None
         self.episodes = []  # [(outcome, seconds)] of ended episodes
 
     @classmethod
@@ -397,7 +423,7 @@ class Controller:
         if self.goal is not None and self.ended is None:  # the last episode had not ended here
             self.episodes.append(("replaced", now - self.goal_time))
         self.goal, self.goal_time, self.ended = (float(x), float(y)), float(now), None
-        self.prev_action = REST_ACTION
+        self.prev_action, self.past = REST_ACTION, None
         return None
 
     def set_scan(self, ranges, angle_min, angle_increment, range_min, range_max, stamp: float) -> None:
@@ -422,13 +448,20 @@ class Controller:
         reason = self.supervisor.check(now, goal_time=self.goal_time, estop=self.estop, scan_time=self.scan_time,
                                        odom_time=self.odom_time, scan=self.scan, goal_distance=distance)
         if reason is not None:
-            self.prev_action = REST_ACTION  # the robot was told to stand still
+            self.prev_action, self.past = REST_ACTION, None  # the robot was told to stand still
             outcome = None
             if reason in Supervisor.ENDS:
                 self.ended = outcome = reason
                 self.episodes.append((reason, now - self.goal_time))
             return Command(0.0, 0.0, reason, outcome)
-        obs = observation(self.policy.observation, self.scan.beams, distance, angle, self.prev_action)
+        meta_obs = self.policy.observation
+        past = ()
+        k = scan_history(meta_obs)
+        if k > 1:
+            scan = normalised_scan(meta_obs, self.scan.beams)
+            past = self.past if self.past is not None else [scan] * (k - 1)
+            self.past = [scan, *past][:k - 1]
+        obs = observation(meta_obs, self.scan.beams, distance, angle, self.prev_action, past)
         a = np.clip(self.policy.act(obs, self.preference), -1.0, 1.0)
         v, omega = self.supervisor.clamp(*self.policy.velocity(a))
         self.prev_action = (float(a[0]), float(a[1]))

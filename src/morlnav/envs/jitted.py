@@ -4,9 +4,11 @@ Each call moves one flat float32 array each way: a jitted call with many small p
 leaves costs several times more in dispatch than the simulation itself. The layout:
 
 ``state``: pos(2) heading(1) goal(2) d0(1) mover_phase(M) time(1) steps(1) prev_action(2)
-scan(B, with ``scan_period > 1``) pending(2D, with ``action_delay = D``)
+scan(B with ``scan_period > 1``, plus B per past scan with ``scan_history > 1``) pending(2D, with
+``action_delay = D``)
 
-``output`` of a step: key(K, 16-bit halves as floats) state(S) obs(44) reward terminated truncated
+``output`` of a step: key(K, 16-bit halves as floats) state(S) obs(O: 44, or more with
+``scan_history > 1``) reward terminated truncated
 outcome goal_distance goal_angle initial_goal_distance min_obstacle_dist v omega
 components(N_OBJECTIVES).
 
@@ -196,8 +198,8 @@ class Layout:
         self.key = slice(0, k)
         self.state = slice(k, k + s)
         o = k + s
-        self.obs = slice(o, o + core.OBS_SIZE)
-        o += core.OBS_SIZE
+        self.obs = slice(o, o + params.observation_size)
+        o += params.observation_size
         self.reward, self.terminated, self.truncated = o, o + 1, o + 2
         self.info = {name: o + 3 + i for i, name in enumerate(INFO_FIELDS)}
         o += 3 + len(INFO_FIELDS)

@@ -51,7 +51,7 @@ from morlnav.sim.stage import available_stages
 
 # The env settings that define a suite besides its stage (NavEnv's keyword arguments).
 ENV_SETTINGS = ("reward", "lidar_noise", "dt", "timeout", "random_mover_phase", "lidar_dropout", "scan_period",
-                "action_delay")
+                "action_delay", "scan_history")
 _STEP_INFO = ("reward_components", "min_obstacle_dist", "linear_velocity", "angular_velocity")
 INT_FIELDS = ("outcome", "steps")
 
@@ -242,7 +242,7 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
     morlnav's agents on identical episodes.
 
     :param policy: a callable ``policy(obs) -> action``, ``obs`` a float32 NumPy array of
-        shape ``(44,)``, ``action`` two numbers in ``[-1, 1]`` (a continuous env; outside
+        shape ``(44,)`` (``(4 + 40 k,)`` with ``scan_history = k``), ``action`` two numbers in ``[-1, 1]`` (a continuous env; outside
         values are clipped) or an integer index in ``[0, 5)`` (a discrete env); or an object
         with a Stable-Baselines3-style ``predict(obs, deterministic=True) -> (action, state)``
         method (``deterministic=True`` is always passed; a recurrent state is not fed back).
@@ -253,7 +253,8 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
         else continuous.
     :param suite_seed: the suite's base seed; ``None`` for the stage's default.
     :param env_kwargs: env settings, any of ``reward``, ``lidar_noise``, ``dt``, ``timeout``,
-        ``random_mover_phase``, ``lidar_dropout``, ``scan_period``, ``action_delay`` (NavEnv's
+        ``random_mover_phase``, ``lidar_dropout``, ``scan_period``, ``action_delay``,
+        ``scan_history`` (NavEnv's
         defaults otherwise, which are a run's defaults). They
         are part of the suite: compare runs evaluated with the same ones.
     :param json_out: also write the summary to this JSON file.

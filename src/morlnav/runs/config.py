@@ -33,13 +33,16 @@ from morlnav.settings import ConfigError, as_dict, check, coerce, field_types, n
 from morlnav.sim.params import (
     MAX_ACTION_DELAY,
     MAX_EPISODE_STEPS,
+    MAX_SCAN_HISTORY,
     MAX_SCAN_PERIOD,
     MAX_SUBSTEP_TRAVEL,
     MAX_SUBSTEPS,
+    N_BEAMS,
     REWARD_VARIANTS,
     V_MAX,
     make_params,
 )
+from morlnav.sim.params import observation_size as observation_values
 from morlnav.sim.rewards import N_OBJECTIVES
 from morlnav.sim.stage import Stage, StageError, available_stages, load_stage
 
@@ -75,6 +78,9 @@ class EnvConfig:
     lidar_dropout: float = setting(0.0, ge=0.0, le=0.99)  # probability a beam reads invalid
     scan_period: int = setting(1, ge=1, le=MAX_SCAN_PERIOD)  # control steps between LiDAR refreshes
     action_delay: int = setting(0, ge=0, le=MAX_ACTION_DELAY)  # control steps from command to effect
+    # Scans per observation (1: the reference's 44 values; k: the k - 1 previous scans follow,
+    # which show the movers' motion).
+    scan_history: int = setting(1, ge=1, le=MAX_SCAN_HISTORY)
 
 
 MAX_UPDATES_PER_STEP = 1024  # batches sampled per step of a seed: ceil(num_envs / train_every) * gradient_steps
@@ -359,6 +365,11 @@ def env_kwargs(e: EnvConfig) -> dict[str, Any]:
     return {k: v for k, v in as_dict(e).items() if k != "stage"}
 
 
+def observation_size(e: EnvConfig) -> int:
+    """Values in an observation of the ``env`` section ``e`` (44 with one scan)."""
+    return observation_values(N_BEAMS, e.scan_history)
+
+
 def params_of(e: EnvConfig, stage: str | None = None):
     """The simulator parameters of an ``env`` section (on ``stage`` instead, if given)."""
     try:
@@ -370,5 +381,5 @@ def params_of(e: EnvConfig, stage: str | None = None):
 __all__ = ["MAX_SEED", "MAX_SUITE_EPISODES", "PRESETS", "ConfigError", "EnvConfig", "RunConfig", "TrainConfig",
            "algorithms_with", "all_keys", "apply_settings", "build_config", "check_suite_size",
            "config_diff", "config_from_dict", "current_stage_digest", "env_params", "grid_size",
-           "load_preset", "params_of", "parse_set", "resolve_stage", "section_classes",
+           "load_preset", "observation_size", "params_of", "parse_set", "resolve_stage", "section_classes",
            "stage_digest"]

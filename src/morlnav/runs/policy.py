@@ -30,9 +30,9 @@ from morlnav.agents import make_agent
 from morlnav.agents.base import first_env_state
 from morlnav.files import atomic_write, stale_temporaries
 from morlnav.runs import checkpoint as ckpt
-from morlnav.runs.config import ConfigError, RunConfig, config_from_dict
+from morlnav.runs.config import ConfigError, RunConfig, config_from_dict, observation_size
 from morlnav.runs.rundir import POLICIES, read_config
-from morlnav.sim.core import DISCRETE_ACTIONS, OBS_SIZE
+from morlnav.sim.core import DISCRETE_ACTIONS
 from morlnav.sim.params import V_MAX, W_MAX
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -73,7 +73,7 @@ def describe(cfg: RunConfig, agent) -> dict[str, Any]:
         actions = {"kind": "continuous", "mapping": "v = (a0 + 1) / 2 * v_max, omega = a1 * w_max"}
     multi = agent.objectives > 1
     return {"format": FORMAT, "algo": cfg.algo, "episodes": cfg.episodes, "seeds": list(cfg.seeds),
-            "observation_size": OBS_SIZE, "actions": {**actions, "v_max": V_MAX, "w_max": W_MAX},
+            "observation_size": observation_size(cfg.env), "actions": {**actions, "v_max": V_MAX, "w_max": W_MAX},
             "objectives": list(OBJECTIVES) if multi else [], "preference_dim": len(OBJECTIVES) if multi else 0,
             "config": cfg.to_dict()}
 
@@ -127,7 +127,7 @@ def read_policy(path: Path, sha256: str | None = None):
         cfg = config_from_dict(meta["config"], where=str(path))
     except ConfigError as exc:
         raise ckpt.CheckpointError(f"policy file {path}: {exc}") from exc
-    agent = make_agent(cfg.algo, cfg.agent)
+    agent = make_agent(cfg.algo, cfg.agent, observation_size(cfg.env))
     template = _policy_template(agent, len(cfg.seeds))
     flat, treedef = jax.tree_util.tree_flatten(template)
     if len(flat) != len(leaves) or any(x.shape != t.shape for x, t in zip(leaves, flat, strict=True)):
@@ -143,7 +143,7 @@ def policy_from_checkpoint(run_dir: Path, cfg: RunConfig, record: dict[str, Any]
     record = ckpt.latest(ckpt_dir) if record is None else record
     if record is None:
         raise ckpt.CheckpointError(f"no checkpoint in {ckpt_dir}")
-    agent = make_agent(cfg.algo, cfg.agent)
+    agent = make_agent(cfg.algo, cfg.agent, observation_size(cfg.env))
     template = _agent_template(agent, len(cfg.seeds), cfg.train.num_envs)
     n = len(jax.tree_util.tree_leaves(template))
     state, record = ckpt.load(ckpt_dir, template, adapt=lambda rec, leaves: leaves[:n], record=record)

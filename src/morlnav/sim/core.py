@@ -27,7 +27,7 @@ from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, NONE, SUCCE
 from morlnav.sim.params import EnvParams
 from morlnav.sim.rewards import N_OBJECTIVES, reward_terms, reward_vector, scalar_reward
 
-OBS_SIZE = 44
+OBS_SIZE = 44  # the reference's observation; params.observation_size with scan_history > 1
 # Normalised action of a robot at rest (v = 0, omega = 0): the "previous action" at reset.
 REST_ACTION = (-1.0, 0.0)
 # Discrete actions (DQN), in normalised units (a0, a1). A NumPy constant: a JAX array made at
@@ -52,7 +52,10 @@ class EnvState(NamedTuple):
     prev_action: jax.Array  # (2,) normalised: the last command (what the policy sees)
     # The sim-to-real options' state; zero-sized when the option is off, so that the default
     # world carries nothing more (and checkpoints written before the options still load).
-    scan: jax.Array  # (n_beams,) the normalised ranges last refreshed (scan_period > 1), else (0,)
+    # The scans the state holds, flat: the normalised ranges last refreshed (n_beams, with
+    # scan_period > 1), then the scans of the previous scan_history - 1 observations, newest
+    # first; (0,) when both options are off. One leaf, so checkpoints keep their layout.
+    scan: jax.Array
     pending: jax.Array  # (action_delay, 2) commands not yet in effect, oldest first, else (0, 2)
 
 
@@ -143,7 +146,7 @@ def sensed_ranges(key, params: EnvParams, state: EnvState, movers, distances=Non
         ranges = fill_invalid(ranges, valid, params.lidar_max)
     fresh = jnp.clip(ranges / params.lidar_max, 0.0, 1.0)
     if params.scan_period > 1:
-        return jnp.where(state.steps % params.scan_period == 0, fresh, state.scan)
+        return jnp.where(state.steps % params.scan_period == 0, fresh, state.scan[:params.n_beams])
     return fresh
 
 
@@ -172,13 +175,23 @@ def goal_polar(pos, heading, goal):
 
 
 def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None):
-    """``(obs, state)``: the 44-value float32 observation of ``state`` and the state with the
-    scan it holds updated (``movers``: their positions at ``state.time`` when the caller has
+    """``(obs, state)``: the float32 observation of ``state`` (44 values; with
+    ``scan_history = k > 1`` the scans of the previous ``k - 1`` observations follow, newest
+    first) and the state with the scans it holds updated (``movers``: their positions at ``state.time`` when the caller has
     them already; ``distances``: the beams' true distances, as :func:`lidar_ranges`)."""
     if movers is None:
         movers = mover_positions(params, state.mover_phase, state.time)
     scan = sensed_ranges(key, params, state, movers, distances)
-    if params.scan_period > 1:
+    held = [scan] if params.scan_period > 1 else []
+    past = []
+    if params.scan_history > 1:
+        n = params.n_beams
+        past = state.scan[n * len(held):].reshape(params.scan_history - 1, n)
+        # A fresh episode has seen nothing before: its past scans are its first (no motion).
+        past = jnp.where(state.steps == 0, scan[None], past)
+        state = state._replace(scan=jnp.concatenate([*held, scan, past[:-1].reshape(-1)]))
+        past = [past.reshape(-1)]
+    elif held:
         state = state._replace(scan=scan)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
     obs = jnp.concatenate([
@@ -186,19 +199,21 @@ def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None
         jnp.clip(dist / params.goal_distance_norm, 0.0, 1.0)[None],
         (angle / jnp.pi)[None],
         state.prev_action,
+        *past,
     ]).astype(jnp.float32)
     return obs, state
 
 
 def observation(key, params: EnvParams, state: EnvState, movers=None):
-    """The 44-value float32 observation of ``state`` (see :func:`observe`)."""
+    """The float32 observation of ``state`` (see :func:`observe`)."""
     return observe(key, params, state, movers)[0]
 
 
 def option_shapes(params: EnvParams) -> tuple[tuple[int], tuple[int, int]]:
     """The shapes of ``EnvState.scan`` and ``EnvState.pending``: zero-sized when the option
     is off."""
-    return (params.n_beams if params.scan_period > 1 else 0,), (params.action_delay, 2)
+    held = params.n_beams if params.scan_period > 1 else 0
+    return (held + params.n_beams * (params.scan_history - 1),), (params.action_delay, 2)
 
 
 def option_state(params: EnvParams):

@@ -47,6 +47,7 @@ MAX_EPISODE_STEPS = 20_000
 # The sim-to-real options' bounds: beyond them a setting is a mistake, not a robot.
 MAX_SCAN_PERIOD = 100
 MAX_ACTION_DELAY = 50
+MAX_SCAN_HISTORY = 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +72,9 @@ class EnvParams:
     lidar_dropout: float = 0.0  # probability that a beam reads invalid (then filled as the robot fills it)
     scan_period: int = 1  # control steps between LiDAR refreshes (2: a 5 Hz scan at 10 Hz control)
     action_delay: int = 0  # control steps between a command and its effect
+    # Scans in the observation: the newest, then the k - 1 the policy saw before it (1: the
+    # 44 values of the reference; more shows the movers' motion, which one scan cannot).
+    scan_history: int = 1
     n_substeps: int = 1
     v_max: float = V_MAX
     w_max: float = W_MAX
@@ -95,6 +99,17 @@ class EnvParams:
     @property
     def n_boxes(self) -> int:
         return int(self.boxes.shape[0])
+
+    @property
+    def observation_size(self) -> int:
+        """Values in an observation: the beams of ``scan_history`` scans, the goal (2) and the
+        previous action (2); 44 by default."""
+        return observation_size(self.n_beams, self.scan_history)
+
+
+def observation_size(n_beams: int = N_BEAMS, scan_history: int = 1) -> int:
+    """Values in an observation of ``scan_history`` scans of ``n_beams`` beams."""
+    return n_beams * scan_history + 4
 
 
 # x and y are separate (M, K) arrays, not one (M, K, 2): XLA's CPU runtime runs a jitted
@@ -144,6 +159,7 @@ def make_params(
     lidar_dropout: float = 0.0,
     scan_period: int = 1,
     action_delay: int = 0,
+    scan_history: int = 1,
 ) -> EnvParams:
     """Build validated simulator parameters.
 
@@ -164,6 +180,9 @@ def make_params(
             in [1, 100]); in between the policy sees the last scan.
         action_delay: control steps (an integer in [0, 50]) between a command and its
             effect on the robot.
+        scan_history: the scans in each observation (an integer in [1, 8]): the newest,
+            then those of the previous ``scan_history - 1`` observations, appended after the
+            usual 44 values (which stay as they are). 1 is the reference's observation.
     """
     if reward not in REWARD_VARIANTS:
         raise ValueError(f"reward must be one of {', '.join(REWARD_VARIANTS)}; got {reward!r}")
@@ -175,9 +194,11 @@ def make_params(
     if not _is_real(lidar_dropout) or not 0.0 <= lidar_dropout < 1.0:
         raise ValueError(f"lidar_dropout must be a probability in [0, 1); got {lidar_dropout!r}")
     for name, value, lo, hi in (("scan_period", scan_period, 1, MAX_SCAN_PERIOD),
-                                ("action_delay", action_delay, 0, MAX_ACTION_DELAY)):
+                                ("action_delay", action_delay, 0, MAX_ACTION_DELAY),
+                                ("scan_history", scan_history, 1, MAX_SCAN_HISTORY)):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-            raise ValueError(f"{name} must be an integer in [{lo}, {hi}] (control steps); got {value!r}")
+            unit = "scans" if name == "scan_history" else "control steps"
+            raise ValueError(f"{name} must be an integer in [{lo}, {hi}] ({unit}); got {value!r}")
     n_substeps = max(1, math.ceil(V_MAX * float(dt) / MAX_SUBSTEP_TRAVEL - 1e-9))
     if n_substeps > MAX_SUBSTEPS:
         raise ValueError(f"dt must be <= {MAX_SUBSTEPS * MAX_SUBSTEP_TRAVEL / V_MAX:.2f} s (at most {MAX_SUBSTEPS} "
@@ -207,6 +228,7 @@ def make_params(
         lidar_dropout=float(lidar_dropout),
         scan_period=int(scan_period),
         action_delay=int(action_delay),
+        scan_history=int(scan_history),
         n_substeps=n_substeps,
         fallback_start=fallback_start,
         fallback_goal=fallback_goal,

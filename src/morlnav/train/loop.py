@@ -47,7 +47,6 @@ import jax.numpy as jnp
 from morlnav.agents import replay as rb
 from morlnav.agents.base import Agent, AgentSettings, first_env_state, max_updates_per_step
 from morlnav.sim import core
-from morlnav.sim.core import OBS_SIZE
 from morlnav.sim.episode import EpisodeStats, add_step, start_stats
 from morlnav.sim.params import EnvParams
 from morlnav.sim.rewards import N_OBJECTIVES
@@ -227,7 +226,7 @@ def init_carry(agent: Agent, cfg: AgentSettings, params: EnvParams, seed, num_en
                                    envs.keys(jax.random.fold_in(k_agent, 1)), shared_fields=True)
     run = RunState(
         agent=agent_state,
-        replay=rb.init(cfg.buffer_size, OBS_SIZE, agent.stored_action_dim),
+        replay=rb.init(cfg.buffer_size, params.observation_size, agent.stored_action_dim),
         env_state=env_state, obs=obs, key=k_loop,
         total_steps=jnp.int32(0), episodes=jnp.int32(0),
     )

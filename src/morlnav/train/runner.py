@@ -38,9 +38,8 @@ from morlnav.agents.base import Agent
 from morlnav.files import stale_temporaries
 from morlnav.runs import checkpoint as ckpt
 from morlnav.runs import logs, policy, rundir
-from morlnav.runs.config import ConfigError, RunConfig, current_stage_digest, params_of
+from morlnav.runs.config import ConfigError, RunConfig, current_stage_digest, observation_size, params_of
 from morlnav.runs.policy import RunWarning
-from morlnav.sim.core import OBS_SIZE
 from morlnav.sim.params import EnvParams
 from morlnav.sim.rewards import N_OBJECTIVES
 from morlnav.train import loop
@@ -64,8 +63,8 @@ class OutOfMemoryError(ConfigError):
 
 @functools.lru_cache(maxsize=16)
 def _compiled(algo, env, agent_cfg, chunk_steps, timeout_terminal, num_envs):
-    agent = make_agent(algo, agent_cfg)
     params = params_of(env)
+    agent = make_agent(algo, agent_cfg, params.observation_size)
     init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, agent_cfg, params, s, num_envs)))
     chunk = loop.make_chunk(agent, agent_cfg, params, chunk_steps, timeout_terminal, num_envs)
     return agent, params, init, chunk
@@ -109,8 +108,8 @@ class Trainer:
 
 def replay_bytes(cfg: RunConfig) -> int:
     """The memory the replay buffers of ``cfg`` take, all seeds together."""
-    agent = make_agent(cfg.algo, cfg.agent)
-    row = 2 * OBS_SIZE + agent.stored_action_dim + N_OBJECTIVES + 1
+    agent = make_agent(cfg.algo, cfg.agent, observation_size(cfg.env))
+    row = 2 * observation_size(cfg.env) + agent.stored_action_dim + N_OBJECTIVES + 1
     return 4 * row * cfg.agent.buffer_size * len(cfg.seeds)
 
 
