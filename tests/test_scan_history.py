@@ -55,7 +55,8 @@ def test_sizes_spaces_and_the_gymnasium_faces():
     assert make_params("B", scan_history=2).observation_size == 84
     env = NavEnv("B", scan_history=3)
     assert env.observation_space.shape == (124,)
-    assert env.observation_space.low[44:].tolist() == [0.0] * 80 and env.observation_space.high[44:].tolist() == [1.0] * 80
+    space = env.observation_space
+    assert space.low[44:].tolist() == [0.0] * 80 and space.high[44:].tolist() == [1.0] * 80
     check_env(env, skip_render_check=True)
     env.close()
     vec = gym.make_vec("morlnav/MO-StageB-v0", num_envs=2, vectorization_mode="vector_entry_point", scan_history=2)

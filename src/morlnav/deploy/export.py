@@ -74,8 +74,9 @@ def policy_description(cfg, agent, layers, seed_index: int, preference) -> dict:
         "network": {"sizes": sizes, "hidden_activation": "relu", "output": "linear" if agent.discrete else "tanh",
                     "layers": [{"w": f"layer{i}_w", "b": f"layer{i}_b"} for i in range(len(layers))]},
         "observation": {
-            "size": params.observation_size, "scan_history": params.scan_history, "beams": params.n_beams, "beam_angles": "beam k at k * 360 / beams degrees, beam 0 "
-            "straight ahead, counter-clockwise", "range_min": params.lidar_min, "range_max": params.lidar_max,
+            "size": params.observation_size, "scan_history": params.scan_history, "beams": params.n_beams,
+            "beam_angles": "beam k at k * 360 / beams degrees, beam 0 straight ahead, counter-clockwise",
+            "range_min": params.lidar_min, "range_max": params.lidar_max,
             "goal_distance_norm": params.goal_distance_norm, "goal_angle_norm": float(np.pi),
             "layout": [f"beams[0..{params.n_beams - 1}] / range_max (clipped to [range_min, range_max] first)",
                        "min(goal distance / goal_distance_norm, 1)", "goal angle in the robot frame / pi",

@@ -1,10 +1,11 @@
 """``policy.onnx``: the exported policy as an ONNX graph (the ``onnx`` package builds it).
 
-Inputs ``observation`` ``(N, size)`` float32 (policy.json's ``observation.size``, 44 by default) and, for a multi-objective policy,
-``preference`` ``(N, 4)`` (normalised to sum 1); output ``action`` ``(N, 2)``, the
-normalised action (``v = (a0 + 1) / 2 * v_max``, ``omega = a1 * w_max``): an actor's tanh
-output, or a Q-network's best action looked up in the discrete action table (a
-multi-objective Q-network's values scalarised with ``preference / component_scale``).
+Inputs ``observation`` ``(N, size)`` float32 (policy.json's ``observation.size``, 44 by
+default) and, for a multi-objective policy, ``preference`` ``(N, 4)`` (normalised to sum 1);
+output ``action`` ``(N, 2)``, the normalised action (``v = (a0 + 1) / 2 * v_max``, ``omega =
+a1 * w_max``): an actor's tanh output, or a Q-network's best action looked up in the
+discrete action table (a multi-objective Q-network's values scalarised with ``preference /
+component_scale``).
 """
 
 from __future__ import annotations

@@ -241,11 +241,12 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
     same way, so an outside policy (e.g. trained with Stable-Baselines3) is compared with
     morlnav's agents on identical episodes.
 
-    :param policy: a callable ``policy(obs) -> action``, ``obs`` a float32 NumPy array of
-        shape ``(44,)`` (``(4 + 40 k,)`` with ``scan_history = k``), ``action`` two numbers in ``[-1, 1]`` (a continuous env; outside
-        values are clipped) or an integer index in ``[0, 5)`` (a discrete env); or an object
-        with a Stable-Baselines3-style ``predict(obs, deterministic=True) -> (action, state)``
-        method (``deterministic=True`` is always passed; a recurrent state is not fed back).
+    :param policy: a callable ``policy(obs) -> action``, ``obs`` a float32 NumPy array of shape
+        ``(44,)`` (``(4 + 40 k,)`` with ``scan_history = k``), ``action`` two numbers in
+        ``[-1, 1]`` (a continuous env; outside values are clipped) or an integer index in
+        ``[0, 5)`` (a discrete env); or an object with a Stable-Baselines3-style
+        ``predict(obs, deterministic=True) -> (action, state)`` method
+        (``deterministic=True`` is always passed; a recurrent state is not fed back).
     :param stage: a shipped stage name (``"A"``, ``"B"``, ``"empty"``, ...) or a stage YAML path.
     :param episodes: the first ``episodes`` episodes of the suite (an integer >= 1).
     :param discrete: play the discrete env (``morlnav/Stage<X>-Discrete-v0``, 5 actions);

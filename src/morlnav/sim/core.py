@@ -175,10 +175,11 @@ def goal_polar(pos, heading, goal):
 
 
 def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None):
-    """``(obs, state)``: the float32 observation of ``state`` (44 values; with
-    ``scan_history = k > 1`` the scans of the previous ``k - 1`` observations follow, newest
-    first) and the state with the scans it holds updated (``movers``: their positions at ``state.time`` when the caller has
-    them already; ``distances``: the beams' true distances, as :func:`lidar_ranges`)."""
+    """``(obs, state)``: the float32 observation of ``state`` (44 values; with ``scan_history =
+    k > 1`` the scans of the previous ``k - 1`` observations follow, newest first) and the
+    state with the scans it holds updated (``movers``: their positions at ``state.time``
+    when the caller has them already; ``distances``: the beams' true distances, as
+    :func:`lidar_ranges`)."""
     if movers is None:
         movers = mover_positions(params, state.mover_phase, state.time)
     scan = sensed_ranges(key, params, state, movers, distances)
