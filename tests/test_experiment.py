@@ -94,6 +94,13 @@ def test_spec_overrides_and_stage_files(tmp_path):
         settings={"agent.gamma": 0.95, "agent.policy_delay": 3})
 
 
+def test_spec_exclude_leaves_cells_out():
+    data = {"algorithms": ["dqn", "td3", "mo-td3"], "stages": ["A", "B"], "seeds": [0], "episodes": 10,
+            "exclude": [{"algorithm": "mo-td3", "stage": "A"}, {"algorithm": "dqn", "preset": "tuned"}]}
+    exp = parse_spec(data, "spec.yaml")
+    assert [c.name for c in exp.cells] == ["td3_A_tuned", "td3_B_tuned", "mo-td3_B_tuned"]
+
+
 @pytest.mark.parametrize("change, field", [
     ({"algorithms": ["dqn", "sac"]}, "algorithms (sac)"),
     ({"stages": ["nowhere"]}, "stages (nowhere)"),
@@ -105,6 +112,10 @@ def test_spec_overrides_and_stage_files(tmp_path):
     ({"colour": "red"}, "colour"),
     ({"overrides": [{"algorithm": "ddpg", "settings": {}}]}, "overrides[0].algorithm"),
     ({"overrides": [{"stage": "empty", "speed": 1}]}, "overrides[0]"),
+    ({"exclude": [{"algorithm": "ddpg"}]}, "exclude[0].algorithm"),
+    ({"exclude": [{"algorithm": "td3", "speed": 1}]}, "exclude[0] has unknown field(s) speed"),
+    ({"exclude": [{"preset": "tuned"}]}, "exclude leaves no cell"),
+    ({"exclude": "td3"}, "exclude must be a list"),
 ])
 def test_bad_spec_names_the_field_and_the_file(tmp_path, change, field):
     spec = tiny_spec(tmp_path / "grid.yaml")

@@ -16,6 +16,8 @@ value``, as ``--set``) apply to every cell and ``overrides`` to the cells they s
         stage: B
         settings: {agent.lr: 0.0001}
         episodes: 3000          # and seeds: replace the grid's for those cells
+    exclude:                    # cells left out of the grid (the same selectors)
+      - {algorithm: td3, stage: A}
 
 A cell is one (algorithm, stage, preset, settings): one run directory ``DIR/NAME``
 (``NAME`` = ``algo_stage_preset``), its seeds trained together as ``morlnav train --seeds``
@@ -38,7 +40,8 @@ from morlnav.runs.config import ConfigError, RunConfig, build_config, config_fro
 from morlnav.settings import read_yaml_mapping
 from morlnav.sim.stage import available_stages, stage_label
 
-SPEC_KEYS = ("name", "description", "algorithms", "stages", "presets", "seeds", "episodes", "settings", "overrides")
+SPEC_KEYS = ("name", "description", "algorithms", "stages", "presets", "seeds", "episodes", "settings", "overrides",
+             "exclude")
 REQUIRED_KEYS = ("algorithms", "stages", "seeds", "episodes")
 OVERRIDE_SELECTORS = ("algorithm", "stage", "preset")
 OVERRIDE_KEYS = (*OVERRIDE_SELECTORS, "settings", "episodes", "seeds")
@@ -159,6 +162,29 @@ def _overrides(value, label: str, grid: dict[str, list[str]]) -> list[dict[str, 
     return out
 
 
+def _exclusions(value, label: str, grid: dict[str, list[str]]) -> list[dict[str, str]]:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ConfigError(f"{label}: exclude must be a list of {{algorithm, stage, preset}}; got {value!r}")
+    out = []
+    for i, item in enumerate(value):
+        field = f"exclude[{i}]"
+        if not isinstance(item, dict) or not item:
+            raise ConfigError(f"{label}: {field} must be a mapping of algorithm, stage and/or preset; got {item!r}")
+        unknown = sorted(set(map(str, item)) - set(OVERRIDE_SELECTORS))
+        if unknown:
+            raise ConfigError(f"{label}: {field} has unknown field(s) {', '.join(unknown)}; valid: "
+                              f"{', '.join(OVERRIDE_SELECTORS)}")
+        for selector, options in (("algorithm", grid["algorithms"]), ("stage", grid["stages"]),
+                                  ("preset", grid["presets"])):
+            if selector in item and item[selector] not in options:
+                raise ConfigError(f"{label}: {field}.{selector} {item[selector]!r} is not in the grid's "
+                                  f"{selector}s ({', '.join(options)})")
+        out.append(dict(item))
+    return out
+
+
 def _selects(override: dict[str, Any], algo: str, stage: str, preset: str) -> bool:
     return all(override.get(k) in (None, v) for k, v in (("algorithm", algo), ("stage", stage), ("preset", preset)))
 
@@ -179,12 +205,18 @@ def parse_spec(data: dict, label: str, *, folder: Path | None = None, source: st
     episodes = _episodes(data["episodes"], "episodes", label)
     common = _settings(data.get("settings"), "settings", label)
     overrides = _overrides(data.get("overrides"), label, grid)
+    excluded = _exclusions(data.get("exclude"), label, grid)
     name = data.get("name", Path(label).stem)
     if not isinstance(name, str) or not name.strip():
         raise ConfigError(f"{label}: name must be a non-empty string; got {name!r}")
 
-    cells, used = [], [False] * len(overrides)
+    cells, used, dropped = [], [False] * len(overrides), [False] * len(excluded)
     for algo, stage, preset in itertools.product(grid["algorithms"], grid["stages"], grid["presets"]):
+        hits = [i for i, x in enumerate(excluded) if _selects(x, algo, stage, preset)]
+        for i in hits:
+            dropped[i] = True
+        if hits:
+            continue
         settings, cell_seeds, cell_episodes, where = dict(common), seeds, episodes, "settings"
         for i, o in enumerate(overrides):
             if _selects(o, algo, stage, preset):
@@ -207,6 +239,11 @@ def parse_spec(data: dict, label: str, *, folder: Path | None = None, source: st
     for i, hit in enumerate(used):
         if not hit:
             raise ConfigError(f"{label}: overrides[{i}] selects no cell of the grid")
+    for i, hit in enumerate(dropped):
+        if not hit:
+            raise ConfigError(f"{label}: exclude[{i}] selects no cell of the grid")
+    if not cells:
+        raise ConfigError(f"{label}: exclude leaves no cell of the grid")
     names = [c.name for c in cells]
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
