@@ -16,6 +16,7 @@ from morlnav.evaluate.claims import (
     per_seed_vector_return,
     sweep_spearman,
 )
+from morlnav.evaluate.suite import EPISODE_FIELDS
 
 # Normalised units: the ranges IDEAL - REFERENCE are (3000, 2500, 1500, 3000).
 P = [2000.0, -500.0, -300.0, -600.0]
@@ -112,3 +113,24 @@ def test_per_seed_vector_return_reads_the_summary_in_objective_order():
     summary = {"per_seed": {"return_goal": [1, 2], "return_safety": [3, 4], "return_speed": [5, 6],
                             "return_smoothness": [7, 8]}}
     assert per_seed_vector_return(summary).tolist() == [[1, 3, 5, 7], [2, 4, 6, 8]]
+
+
+def test_a_sub_summary_is_the_summary_of_those_preferences_alone():
+    rng = np.random.default_rng(4)
+    w, s, e = 7, 3, 5
+    per_episode = {k: rng.normal(-100, 40, (w, s, e)).astype(np.float32) for k in EPISODE_FIELDS if k != "outcome"}
+    per_episode["outcome"] = rng.integers(1, 5, (w, s, e)).astype(np.int32)
+    per_episode["steps"] = rng.integers(1, 500, (w, s, e)).astype(np.int32)
+    weights = np.concatenate([weight_grid(1), safety_sweep(3)])
+    whole = pareto.pareto_summary(per_episode, weights, {"stage": "B"})
+    idx = [4, 5, 6]
+    alone = pareto.pareto_summary({k: v[idx] for k, v in per_episode.items()}, weights[idx], {"stage": "B"})
+    part = pareto.sub_summary(whole, idx)
+    assert part["weights"] == alone["weights"] and part["suite"] == alone["suite"]
+    assert part["preferences"] == alone["preferences"]
+    assert part["front"]["points"] == alone["front"]["points"]
+    assert part["front"]["nondominated"] == alone["front"]["nondominated"]
+    for m in pareto.FRONT_METRICS:
+        assert part["front"]["per_seed"][m] == pytest.approx(alone["front"]["per_seed"][m], rel=1e-6)
+        assert part["front"]["across_seeds"][m]["mean"] == pytest.approx(alone["front"]["across_seeds"][m]["mean"])
+    assert len(whole["preferences"]) == 7  # the whole is left as it was

@@ -451,6 +451,11 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path):
     report = json.loads((out / "pareto.json").read_text())
     assert report["single_objective"][0]["label"] == "td3"
     assert math.isfinite(report["single_objective"][0]["dominance_margin"])
+    claims = report["claims"]  # the claims module's, on the same evaluation
+    so = report["single_objective"][0]
+    assert claims["dominance"][str(so_dir)]["margin"] == pytest.approx(so["dominance_margin"])
+    assert claims["sweep"]["w_safety"] == pytest.approx([0.0, 0.5, 1.0]) and isinstance(claims["met"], bool)
+    assert len(report["front"]["weights"]) == 4 and "the paper's claim" in res.output
     sweep = read_csv(out / "safety_sweep.csv")
     assert [float(r["w_safety"]) for r in sweep] == [0.0, 0.5, 1.0]
     assert_one_line_error(cli.invoke(app, ["pareto", str(so_dir), "--out", str(tmp_path / "x")]), "single-objective")

@@ -161,26 +161,40 @@ def pareto_summary(per_episode: dict[str, np.ndarray], weights, meta: dict | Non
     for i, w in enumerate(weights):
         s = summarize({k: v[i] for k, v in per_episode.items()})
         prefs.append({"w": w.tolist(), "per_seed": s["per_seed"], "across_seeds": s["across_seeds"]})
-    per_seed = {m: [] for m in FRONT_METRICS}
-    points, masks = [], []
-    for s in range(vec.shape[1]):
-        pts = vec[:, s]
-        for m, v in front_metrics(pts, weights).items():
-            per_seed[m].append(v)
-        points.append(pts.tolist())
-        masks.append(pareto_mask(pts).tolist())
-    across = {}
-    for m in FRONT_METRICS:
-        mean, half, n = mean_ci95(per_seed[m])
-        across[m] = {"mean": mean, "ci95": half, "n": n}
     return {
         "suite": {**(meta or {}), "seeds": int(vec.shape[1]), "preferences": len(weights)},
         "normalisation": {"reference_point": REFERENCE_POINT.tolist(), "ideal_point": IDEAL_POINT.tolist(),
                           "objectives": list(OBJECTIVES)},
         "weights": weights.tolist(),
         "preferences": prefs,
-        "front": {"points": points, "nondominated": masks, "per_seed": per_seed, "across_seeds": across},
+        "front": _front(np.swapaxes(vec, 0, 1), weights),
     }
+
+
+def _front(points: np.ndarray, weights) -> dict:
+    """A summary's ``front``: per seed the points ``(S, W, 4)``, their non-dominated mask and
+    :data:`FRONT_METRICS`; across seeds mean, ci95 and n of each metric."""
+    per_seed = {m: [] for m in FRONT_METRICS}
+    for pts in points:
+        for m, v in front_metrics(pts, weights).items():
+            per_seed[m].append(v)
+    across = {}
+    for m in FRONT_METRICS:
+        mean, half, n = mean_ci95(per_seed[m])
+        across[m] = {"mean": mean, "ci95": half, "n": n}
+    return {"points": points.tolist(), "nondominated": [pareto_mask(p).tolist() for p in points],
+            "per_seed": per_seed, "across_seeds": across}
+
+
+def sub_summary(summary: dict, indices) -> dict:
+    """The :func:`pareto_summary` of the preferences ``indices`` of ``summary`` alone (the
+    front's metrics recomputed over them; everything per preference is as it was), so that
+    one compiled evaluation can serve several sets of preferences."""
+    idx = [int(i) for i in indices]
+    weights = np.asarray(summary["weights"], np.float64)[idx]
+    points = np.asarray(summary["front"]["points"], np.float64)[:, idx]  # (S, W', 4)
+    return {**summary, "suite": {**summary["suite"], "preferences": len(idx)}, "weights": weights.tolist(),
+            "preferences": [summary["preferences"][i] for i in idx], "front": _front(points, weights)}
 
 
 def evaluate_front(params: EnvParams, apply_fn: Callable, policy_params, weights, episodes: int = 100,
@@ -234,4 +248,4 @@ def format_front_table(summary: dict) -> Table:
 
 __all__ = ["FRONT_METRICS", "IDEAL_POINT", "METRIC_KEYS", "REFERENCE_POINT", "cardinality", "evaluate_front",
            "expected_utility", "front_metrics", "hypervolume", "normalise", "pareto_mask", "pareto_summary",
-           "run_preferences", "training_front", "vector_returns"]
+           "run_preferences", "sub_summary", "training_front", "vector_returns"]

@@ -5,8 +5,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from morlnav.agents.preferences import safety_sweep, weight_grid
-from morlnav.evaluate.pareto import dominance_margin, format_front_table, mean_points
+from morlnav.agents.preferences import weight_grid
+from morlnav.evaluate.claims import (
+    SAFETY_MAX_COLLISIONS,
+    SAFETY_MIN_SUCCESS,
+    SPEARMAN_MAX,
+    claim_weights,
+    front_claims,
+    per_seed_vector_return,
+)
+from morlnav.evaluate.pareto import dominance_margin, format_front_table, mean_points, sub_summary
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import check_episodes
 from morlnav.files import write_json
@@ -21,8 +29,7 @@ def check_request(run_dir, against, out_dir, grid: int, sweep: int, episodes: in
     """Refuse a ``pareto`` request that cannot run, before anything is evaluated."""
     check_episodes(episodes)
     seeds = len(read_config(run_dir).seeds)
-    check_suite_size(len(weight_grid(grid)), seeds, episodes, "--grid and --episodes")
-    check_suite_size(len(safety_sweep(sweep)), seeds, episodes, "--sweep and --episodes")
+    check_suite_size(len(claim_weights(grid, sweep)), seeds, episodes, "--grid, --sweep and --episodes")
     for d in against:
         read_config(d)
     out = Path(out_dir)
@@ -30,18 +37,38 @@ def check_request(run_dir, against, out_dir, grid: int, sweep: int, episodes: in
         raise ConfigError(f"--out {out} is a file, not a folder")
 
 
+def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
+    """The claims of :func:`~morlnav.evaluate.claims.front_claims` in a line each."""
+    def ok(met):
+        return "met" if met else "not met"
+
+    safe, sweep = claims["safety_heavy"], claims["sweep"]
+    lines = [f"safety-heavy: {safe['success_rate']['mean']:.1%} success, {safe['collision_rate']['mean']:.1%} "
+             f"collisions (<= {SAFETY_MAX_COLLISIONS:.0%} with >= {SAFETY_MIN_SUCCESS:.0%}: {ok(safe['met'])})",
+             f"safety sweep: collisions {' -> '.join(f'{c:.1%}' for c in sweep['collision_rate'])}, Spearman "
+             f"{sweep['spearman']:+.2f} (<= {SPEARMAN_MAX}: {ok(sweep['met'])})"]
+    for key, d in claims["dominance"].items():
+        lines.append(f"{labels[key]}: dominance margin {d['margin']:+.4f} [{d['low']:+.4f}, {d['high']:+.4f}] "
+                     f"(>= 0: {ok(d['met'])})")
+    return lines
+
+
 def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, episodes: int = 50,
                   console=None) -> list[Path]:
     """Writes ``pareto.json`` (front, sweep, single-objective points and their dominance
-    margins), ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run
-    logged one) and their CSVs into ``out_dir``; returns the paths."""
+    margins, the paper's claims: :func:`~morlnav.evaluate.claims.front_claims`),
+    ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run logged
+    one) and their CSVs into ``out_dir``; returns the paths. The front, the sweep and the
+    named preferences are one compiled evaluation (:func:`claim_weights`)."""
     check_request(run_dir, against, out_dir, grid, sweep, episodes)
     out = Path(out_dir)
-    front = evaluate_front_run(run_dir, grid=grid, episodes=episodes)
-    stage = front["run"]["trained_stage"]
-    sweep_summary = evaluate_front_run(run_dir, safety_sweep(sweep), episodes=episodes)
-    mean_front = mean_points(front)
-    others = []
+    evaluated = evaluate_front_run(run_dir, claim_weights(grid, sweep), episodes=episodes)
+    n_grid = len(weight_grid(grid))
+    front = sub_summary(evaluated, range(n_grid))
+    sweep_summary = sub_summary(evaluated, range(n_grid, n_grid + sweep))
+    stage = evaluated["run"]["trained_stage"]
+    mean_front = mean_points(evaluated)  # any evaluated preference may dominate, as in the claims
+    others, per_seed = [], {}
     names = run_names(against)
     algos = [read_config(d).algo for d in against]
     for d in against:
@@ -50,18 +77,20 @@ def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, e
         label = s["run"]["algo"] + (" @ balanced" if "preference" in s else "")
         if algos.count(s["run"]["algo"]) > 1:
             label += f" [{names[str(d)]}]"  # two runs of one algorithm: told apart by their directories
+        per_seed[str(d)] = per_seed_vector_return(s)
         others.append({"run": str(d), "label": label, "vector_return": vec,
                        "success_rate": s["across_seeds"]["success_rate"],
                        "collision_rate": s["across_seeds"]["collision_rate"],
                        "dominance_margin": dominance_margin(mean_front, vec)})
+    claims = front_claims(evaluated, per_seed, grid, sweep)
     if console is not None:
         console.print(format_front_table(front))
-        for o in others:
-            verdict = "dominated or met by the front" if o["dominance_margin"] >= 0 else "not dominated"
-            console.print(f"{o['label']} ({o['run']}): {verdict} (margin {o['dominance_margin']:+.4f})")
+        for line in _claim_lines(claims, {o["run"]: f"{o['label']} ({o['run']})" for o in others}):
+            console.print(line)
+        console.print(f"the paper's claim {'holds' if claims['met'] else 'does not hold'} for this front")
     out.mkdir(parents=True, exist_ok=True)
-    paths = [write_json({"front": front, "safety_sweep": sweep_summary, "single_objective": others},
-                        out / "pareto.json")]
+    paths = [write_json({"front": front, "safety_sweep": sweep_summary, "single_objective": others,
+                         "claims": claims}, out / "pareto.json")]
     paths += front_figure(front, out, [(o["label"], o["vector_return"]) for o in others])
     paths += sweep_figure(sweep_summary, out)
     paths += hypervolume_figure([run_dir], out)
