@@ -132,6 +132,15 @@ def _cell_name(algo: str, stage: str, preset: str) -> str:
     return f"{algo}_{stage_label(stage)}_{preset}"
 
 
+def _check_selectors(item: dict, field: str, label: str, grid: dict[str, list[str]]) -> None:
+    """Refuse an override's or exclusion's selector naming what the grid does not have."""
+    for selector, options in (("algorithm", grid["algorithms"]), ("stage", grid["stages"]),
+                              ("preset", grid["presets"])):
+        if selector in item and item[selector] not in options:
+            raise ConfigError(f"{label}: {field}.{selector} {item[selector]!r} is not in the grid's "
+                              f"{selector}s ({', '.join(options)})")
+
+
 def _overrides(value, label: str, grid: dict[str, list[str]]) -> list[dict[str, Any]]:
     if value is None:
         return []
@@ -147,11 +156,7 @@ def _overrides(value, label: str, grid: dict[str, list[str]]) -> list[dict[str, 
         if unknown:
             raise ConfigError(f"{label}: {field} has unknown field(s) {', '.join(map(str, unknown))}; valid: "
                               f"{', '.join(OVERRIDE_KEYS)}")
-        for selector, options in (("algorithm", grid["algorithms"]), ("stage", grid["stages"]),
-                                  ("preset", grid["presets"])):
-            if selector in item and item[selector] not in options:
-                raise ConfigError(f"{label}: {field}.{selector} {item[selector]!r} is not in the grid's "
-                                  f"{selector}s ({', '.join(options)})")
+        _check_selectors(item, field, label, grid)
         parsed = {k: item[k] for k in OVERRIDE_SELECTORS if k in item}
         parsed["settings"] = _settings(item.get("settings"), f"{field}.settings", label)
         if "episodes" in item:
@@ -176,11 +181,7 @@ def _exclusions(value, label: str, grid: dict[str, list[str]]) -> list[dict[str,
         if unknown:
             raise ConfigError(f"{label}: {field} has unknown field(s) {', '.join(unknown)}; valid: "
                               f"{', '.join(OVERRIDE_SELECTORS)}")
-        for selector, options in (("algorithm", grid["algorithms"]), ("stage", grid["stages"]),
-                                  ("preset", grid["presets"])):
-            if selector in item and item[selector] not in options:
-                raise ConfigError(f"{label}: {field}.{selector} {item[selector]!r} is not in the grid's "
-                                  f"{selector}s ({', '.join(options)})")
+        _check_selectors(item, field, label, grid)
         out.append(dict(item))
     return out
 
