@@ -464,9 +464,15 @@ def experiment(
         typer.echo(f"stopped: every completed segment is kept; run the same command again to continue {out}",
                    err=True)
         raise typer.Exit(130) from None
-    trained = sum(r.attempts > 0 for r in results)
-    console.print(f"experiment {escape(grid.name)}: {len(results)} cells done ({trained} trained now, "
-                  f"{len(results) - trained} finished earlier) in {escape(str(out))}")
+    done = [r for r in results if r.status == "done"]
+    trained = sum(r.attempts > 0 for r in done)
+    stopped = len(results) - len(done)  # asked to stop (DIR/.stop) before they finished
+    console.print(f"experiment {escape(grid.name)}: {len(done)} cells done ({trained} trained now, "
+                  f"{len(done) - trained} finished earlier)"
+                  + (f", {stopped} stopped (their completed segments kept; run the same command again to "
+                     "continue)" if stopped else "") + f" in {escape(str(out))}")
+    if stopped:
+        raise typer.Exit(130)
     if report:
         _write_report(out, out / "report", console, transfer=transfer)
 
