@@ -37,17 +37,17 @@ def _rollout(params, steps, action=(0.6, 0.4)):
     return out
 
 
-@pytest.mark.parametrize("scan_period", [1, 2])
-def test_the_past_scans_are_the_scans_of_the_previous_observations(scan_period):
-    one = _rollout(make_params("B", scan_period=scan_period), 6)
-    three = _rollout(make_params("B", scan_history=3, scan_period=scan_period), 6)
+@pytest.mark.parametrize("scan_period, stride", [(1, 1), (2, 1), (1, 3)])
+def test_the_past_scans_are_the_scans_of_the_previous_observations(scan_period, stride):
+    one = _rollout(make_params("B", scan_period=scan_period), 8)
+    three = _rollout(make_params("B", scan_history=3, scan_period=scan_period, scan_stride=stride), 8)
     for t, obs in enumerate(three):
         assert obs.shape == (124,)
         np.testing.assert_array_equal(obs[:44], one[t])  # the usual 44 values, bit for bit
-        # one step back, then two; the first observation's past is its own scan (no motion seen)
-        np.testing.assert_array_equal(obs[44:84], three[max(t - 1, 0)][:40])
-        np.testing.assert_array_equal(obs[84:124], three[max(t - 2, 0)][:40])
-    assert not np.array_equal(three[4][:40], three[4][44:84])  # a fresh scan after the robot moved: they differ
+        # stride steps back, then twice that; before the start: the first observation's own scan
+        np.testing.assert_array_equal(obs[44:84], three[max(t - stride, 0)][:40])
+        np.testing.assert_array_equal(obs[84:124], three[max(t - 2 * stride, 0)][:40])
+    assert not np.array_equal(three[6][:40], three[6][44:84])  # a fresh scan after the robot moved: they differ
 
 
 def test_sizes_spaces_and_the_gymnasium_faces():
@@ -71,18 +71,20 @@ def test_bad_scan_history_is_refused_naming_it():
     for value in (0, 9, 1.5, True):
         with pytest.raises(ValueError, match=r"scan_history must be an integer in \[1, 8\]"):
             make_params("B", scan_history=value)
-    for value in (0, 9):
-        with pytest.raises(ConfigError, match="env.scan_history"):
-            api.build_config("td3", "B", settings={"env.scan_history": value})
+    with pytest.raises(ValueError, match=r"scan_stride must be an integer in \[1, 20\]"):
+        make_params("B", scan_history=2, scan_stride=21)
+    for key, value in (("env.scan_history", 0), ("env.scan_history", 9), ("env.scan_stride", 0)):
+        with pytest.raises(ConfigError, match=key):
+            api.build_config("td3", "B", settings={key: value})
 
 
-def _policy_folder(tmp_path, history: int):
+def _policy_folder(tmp_path, history: int, stride: int = 1):
     """A linear policy whose turn reads the first past beam: a = tanh(10, x[44]), so
     omega = 2 tanh(past beam 0) (and v = 0.22)."""
     size = 40 * history + 4
     meta = {"format": 1, "network": {"layers": [{"w": "layer0_w", "b": "layer0_b"}], "output": "tanh"},
-            "observation": {"size": size, "scan_history": history, "beams": 40, "range_min": 0.12,
-                            "range_max": 3.5, "goal_distance_norm": 5.94},
+            "observation": {"size": size, "scan_history": history, "scan_stride": stride, "beams": 40,
+                            "range_min": 0.12, "range_max": 3.5, "goal_distance_norm": 5.94},
             "actions": {"kind": "continuous", "v_max": 0.22, "w_max": 2.0}, "preference": {"dim": 0},
             "robot": {"collision_distance": 0.13, "goal_tolerance": 0.2, "control_period": 0.1, "timeout": 50.0}}
     w = np.zeros((size, 2), np.float32)
@@ -119,12 +121,27 @@ def test_the_runtime_holds_the_scans_of_the_ticks_before_and_starts_over_after_a
         rt.load(folder)
 
 
+def test_with_a_stride_the_runtime_takes_the_scan_of_stride_ticks_before(tmp_path):
+    ctl = rt.Controller(rt.load(_policy_folder(tmp_path, 2, stride=2)))
+    assert ctl.set_goal(2.0, 0.0, "odom", 0.0) is None
+    omegas = []
+    for i, metres in enumerate((2.0, 1.0, 0.5, 3.0, 1.5)):
+        t = 1.0 + 0.1 * i
+        ctl.set_scan([metres] * 40, 0.0, STEP40, 0.12, 3.5, t)
+        ctl.set_odom(0.0, 0.0, 0.0, t)
+        omegas.append(ctl.tick(t).omega)
+    # two ticks before; the first two ticks have none that old: the first tick's own scan
+    want = [2.0 * math.tanh(m / 3.5) for m in (2.0, 2.0, 2.0, 1.0, 0.5)]
+    assert omegas == pytest.approx(want, abs=1e-6)
+
+
 @pytest.fixture(scope="module")
 def history_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("history")
     runs = {}
     for algo in ("td3", "mo-td3"):
-        cfg = api.build_config(algo, "B", episodes=4, seeds=[0, 1], settings={**TINY, "env.scan_history": 3})
+        cfg = api.build_config(algo, "B", episodes=4, seeds=[0, 1],
+                               settings={**TINY, "env.scan_history": 3, "env.scan_stride": 2})
         runs[algo] = api.train(cfg, root / algo, progress=False)
     return runs
 
@@ -138,7 +155,7 @@ def test_a_run_with_scan_history_trains_and_the_exported_runtime_drives_as_in_pr
     assert (2, 124 + (4 if agent.objectives > 1 else 0), 8) in [x.shape for x in leaves]  # the actor takes 124 values
     out = export_policy(run, tmp_path / "export")
     meta = json.loads((out / "policy.json").read_text())["observation"]
-    assert (meta["size"], meta["scan_history"], len(meta["layout"])) == (124, 3, 7)
+    assert (meta["size"], meta["scan_history"], meta["scan_stride"], len(meta["layout"])) == (124, 3, 2, 7)
     policy = rt.load(str(out))
     world = SuiteWorld(env_params(cfg), 3)
     want = play_suite(world, policy.act, 3)  # the simulator's observations

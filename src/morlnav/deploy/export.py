@@ -74,15 +74,17 @@ def policy_description(cfg, agent, layers, seed_index: int, preference) -> dict:
         "network": {"sizes": sizes, "hidden_activation": "relu", "output": "linear" if agent.discrete else "tanh",
                     "layers": [{"w": f"layer{i}_w", "b": f"layer{i}_b"} for i in range(len(layers))]},
         "observation": {
-            "size": params.observation_size, "scan_history": params.scan_history, "beams": params.n_beams,
+            "size": params.observation_size, "scan_history": params.scan_history, "scan_stride": params.scan_stride,
+            "beams": params.n_beams,
             "beam_angles": "beam k at k * 360 / beams degrees, beam 0 straight ahead, counter-clockwise",
             "range_min": params.lidar_min, "range_max": params.lidar_max,
             "goal_distance_norm": params.goal_distance_norm, "goal_angle_norm": float(np.pi),
             "layout": [f"beams[0..{params.n_beams - 1}] / range_max (clipped to [range_min, range_max] first)",
                        "min(goal distance / goal_distance_norm, 1)", "goal angle in the robot frame / pi",
                        "previous normalised action a0", "previous normalised action a1"]
-            + [f"beams[0..{params.n_beams - 1}] / range_max of the observation {i} control step(s) before "
-               "(the first observation after a start or a standstill: its own)" for i in range(1, params.scan_history)],
+            + [f"beams[0..{params.n_beams - 1}] / range_max of the observation {i * params.scan_stride} control "
+               "step(s) before (before a start or a standstill: the first observation's own)"
+               for i in range(1, params.scan_history)],
             "rest_action": list(REST_ACTION)},
         "actions": actions,
         "preference": pref,

@@ -159,8 +159,10 @@ def load(folder: str) -> Policy:
     scale = np.asarray(meta["preference"].get("component_scale") or [1.0] * dim, np.float32) if dim else None
     obs_size = int(_field(meta, "observation.size"))
     history, beams = meta["observation"].get("scan_history", 1), _field(meta, "observation.beams")
-    if isinstance(history, bool) or not isinstance(history, int) or history < 1:
-        raise PolicyFormatError(f"{POLICY_JSON}: observation.scan_history must be an integer >= 1; got {history!r}")
+    for name in ("scan_history", "scan_stride"):
+        value = meta["observation"].get(name, 1)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise PolicyFormatError(f"{POLICY_JSON}: observation.{name} must be an integer >= 1; got {value!r}")
     if obs_size != beams * history + 4:
         raise PolicyFormatError(f"{POLICY_JSON}: observation.size {obs_size} is not beams x scan_history + 4 "
                                 f"= {beams * history + 4}")
@@ -259,9 +261,10 @@ def goal_polar(x: float, y: float, yaw: float, goal_x: float, goal_y: float) -> 
     return math.hypot(dx, dy), float(_wrap(math.atan2(dy, dx) - yaw))
 
 
-def scan_history(meta_obs: dict) -> int:
-    """Scans per observation (policy.json ``observation.scan_history``; 1 when absent)."""
-    return int(meta_obs.get("scan_history", 1))
+def scan_history(meta_obs: dict) -> tuple[int, int]:
+    """Scans per observation and control steps between them (policy.json
+    ``observation.scan_history`` and ``scan_stride``; 1 and 1 when absent)."""
+    return int(meta_obs.get("scan_history", 1)), int(meta_obs.get("scan_stride", 1))
 
 
 def normalised_scan(meta_obs: dict, beams) -> np.ndarray:
@@ -273,8 +276,9 @@ def observation(meta_obs: dict, beams, goal_distance: float, goal_angle: float, 
                 past=()) -> np.ndarray:
     """The policy's values: beams / range_max, goal distance / its norm (clipped to 1),
     goal angle / pi, the previous normalised action (44 values), then ``past``: the
-    normalised scans (:func:`normalised_scan`) of the previous ``scan_history - 1``
-    observations, newest first (``meta_obs``: policy.json's ``observation``)."""
+    normalised scans (:func:`normalised_scan`) of the observations ``s, 2s, ...`` ticks
+    before (``scan_history - 1`` of them, ``s = scan_stride``), newest first
+    (``meta_obs``: policy.json's ``observation``)."""
     scan = normalised_scan(meta_obs, beams)
     d = min(max(goal_distance / meta_obs["goal_distance_norm"], 0.0), 1.0)
     return np.concatenate([scan, [d, goal_angle / np.pi], np.asarray(prev_action, np.float64),
@@ -397,7 +401,8 @@ class Controller:
         self.pose = None  # (x, y, yaw)
         self.odom_time = None
         self.prev_action = REST_ACTION
-        # The normalised scans of the ticks before this one, newest first (scan_history > 1);
+        # The normalised scans of the (scan_history - 1) * scan_stride ticks before this one,
+        # newest first (scan_history > 1);
         # None after a standstill or a new goal: the next observation starts its history, as
         # an episode's first observation does in training (its past is its own scan).
         self.past = None
@@ -456,11 +461,12 @@ class Controller:
             return Command(0.0, 0.0, reason, outcome)
         meta_obs = self.policy.observation
         past = ()
-        k = scan_history(meta_obs)
+        k, stride = scan_history(meta_obs)
         if k > 1:
             scan = normalised_scan(meta_obs, self.scan.beams)
-            past = self.past if self.past is not None else [scan] * (k - 1)
-            self.past = [scan, *past][:k - 1]
+            held = self.past if self.past is not None else [scan] * ((k - 1) * stride)
+            past = held[stride - 1::stride]  # the scans of stride, 2 stride, ... ticks before
+            self.past = [scan, *held][:(k - 1) * stride]
         obs = observation(meta_obs, self.scan.beams, distance, angle, self.prev_action, past)
         a = np.clip(self.policy.act(obs, self.preference), -1.0, 1.0)
         v, omega = self.supervisor.clamp(*self.policy.velocity(a))

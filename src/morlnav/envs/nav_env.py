@@ -119,8 +119,8 @@ class NavEnv(gym.Env):
         random_mover_phase: random start point on each mover's loop per episode.
         lidar_dropout, scan_period, action_delay: the sim-to-real options of
             :func:`morlnav.make_params` (off by default).
-        scan_history: scans in each observation (1: the 44 values; ``k``: 40 more per past
-            scan, see :func:`morlnav.make_params`).
+        scan_history, scan_stride: scans in each observation (1: the 44 values; ``k``: 40
+            more per past scan) and control steps between them (see :func:`morlnav.make_params`).
         render_mode: ``"rgb_array"`` or ``"human"``.
     """
 
@@ -130,7 +130,7 @@ class NavEnv(gym.Env):
                  reward: str = "paper", lidar_noise: float = 0.01, dt: float = 0.1,
                  timeout: float = 50.0, random_mover_phase: bool = True,
                  lidar_dropout: float = 0.0, scan_period: int = 1, action_delay: int = 0,
-                 scan_history: int = 1, render_mode: str | None = None):
+                 scan_history: int = 1, scan_stride: int = 1, render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; "
                              f"got {render_mode!r}")
@@ -138,10 +138,11 @@ class NavEnv(gym.Env):
         self._kwargs = dict(stage=stage, discrete=discrete, reward=reward, lidar_noise=lidar_noise,
                             dt=dt, timeout=timeout, random_mover_phase=random_mover_phase,
                             lidar_dropout=lidar_dropout, scan_period=scan_period, action_delay=action_delay,
-                            scan_history=scan_history, render_mode=render_mode)
+                            scan_history=scan_history, scan_stride=scan_stride, render_mode=render_mode)
         self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout, lidar_noise=lidar_noise,
                                   random_mover_phase=random_mover_phase, lidar_dropout=lidar_dropout,
-                                  scan_period=scan_period, action_delay=action_delay, scan_history=scan_history)
+                                  scan_period=scan_period, action_delay=action_delay, scan_history=scan_history,
+                                  scan_stride=scan_stride)
         self.discrete = bool(discrete)
         self.render_mode = render_mode
         self.observation_space = observation_space(self.params.scan_history)

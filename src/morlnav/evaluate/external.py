@@ -51,7 +51,7 @@ from morlnav.sim.stage import available_stages
 
 # The env settings that define a suite besides its stage (NavEnv's keyword arguments).
 ENV_SETTINGS = ("reward", "lidar_noise", "dt", "timeout", "random_mover_phase", "lidar_dropout", "scan_period",
-                "action_delay", "scan_history")
+                "action_delay", "scan_history", "scan_stride")
 _STEP_INFO = ("reward_components", "min_obstacle_dist", "linear_velocity", "angular_velocity")
 INT_FIELDS = ("outcome", "steps")
 
@@ -255,7 +255,7 @@ def evaluate_policy(policy, stage: str | Path = "B", episodes: int = 100, *, dis
     :param suite_seed: the suite's base seed; ``None`` for the stage's default.
     :param env_kwargs: env settings, any of ``reward``, ``lidar_noise``, ``dt``, ``timeout``,
         ``random_mover_phase``, ``lidar_dropout``, ``scan_period``, ``action_delay``,
-        ``scan_history`` (NavEnv's
+        ``scan_history``, ``scan_stride`` (NavEnv's
         defaults otherwise, which are a run's defaults). They
         are part of the suite: compare runs evaluated with the same ones.
     :param json_out: also write the summary to this JSON file.

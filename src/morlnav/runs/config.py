@@ -35,6 +35,7 @@ from morlnav.sim.params import (
     MAX_EPISODE_STEPS,
     MAX_SCAN_HISTORY,
     MAX_SCAN_PERIOD,
+    MAX_SCAN_STRIDE,
     MAX_SUBSTEP_TRAVEL,
     MAX_SUBSTEPS,
     N_BEAMS,
@@ -81,6 +82,7 @@ class EnvConfig:
     # Scans per observation (1: the reference's 44 values; k: the k - 1 previous scans follow,
     # which show the movers' motion).
     scan_history: int = setting(1, ge=1, le=MAX_SCAN_HISTORY)
+    scan_stride: int = setting(1, ge=1, le=MAX_SCAN_STRIDE)  # control steps between those scans
 
 
 MAX_UPDATES_PER_STEP = 1024  # batches sampled per step of a seed: ceil(num_envs / train_every) * gradient_steps

@@ -53,8 +53,9 @@ class EnvState(NamedTuple):
     # The sim-to-real options' state; zero-sized when the option is off, so that the default
     # world carries nothing more (and checkpoints written before the options still load).
     # The scans the state holds, flat: the normalised ranges last refreshed (n_beams, with
-    # scan_period > 1), then the scans of the previous scan_history - 1 observations, newest
-    # first; (0,) when both options are off. One leaf, so checkpoints keep their layout.
+    # scan_period > 1), then the scans of the previous (scan_history - 1) * scan_stride
+    # observations, newest first; (0,) when both options are off. One leaf, so checkpoints
+    # keep their layout.
     scan: jax.Array
     pending: jax.Array  # (action_delay, 2) commands not yet in effect, oldest first, else (0, 2)
 
@@ -176,7 +177,8 @@ def goal_polar(pos, heading, goal):
 
 def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None):
     """``(obs, state)``: the float32 observation of ``state`` (44 values; with ``scan_history =
-    k > 1`` the scans of the previous ``k - 1`` observations follow, newest first) and the
+    k > 1`` the scans of the observations ``s, 2s, ..., (k - 1) s`` steps before follow,
+    ``s = scan_stride``, newest first) and the
     state with the scans it holds updated (``movers``: their positions at ``state.time``
     when the caller has them already; ``distances``: the beams' true distances, as
     :func:`lidar_ranges`)."""
@@ -186,12 +188,12 @@ def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None
     held = [scan] if params.scan_period > 1 else []
     past = []
     if params.scan_history > 1:
-        n = params.n_beams
-        past = state.scan[n * len(held):].reshape(params.scan_history - 1, n)
+        n, stride = params.n_beams, params.scan_stride
+        past = state.scan[n * len(held):].reshape((params.scan_history - 1) * stride, n)
         # A fresh episode has seen nothing before: its past scans are its first (no motion).
         past = jnp.where(state.steps == 0, scan[None], past)
         state = state._replace(scan=jnp.concatenate([*held, scan, past[:-1].reshape(-1)]))
-        past = [past.reshape(-1)]
+        past = [past[stride - 1::stride].reshape(-1)]  # the scans of stride, 2 stride, ... steps before
     elif held:
         state = state._replace(scan=scan)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
@@ -214,7 +216,7 @@ def option_shapes(params: EnvParams) -> tuple[tuple[int], tuple[int, int]]:
     """The shapes of ``EnvState.scan`` and ``EnvState.pending``: zero-sized when the option
     is off."""
     held = params.n_beams if params.scan_period > 1 else 0
-    return (held + params.n_beams * (params.scan_history - 1),), (params.action_delay, 2)
+    return (held + params.n_beams * (params.scan_history - 1) * params.scan_stride,), (params.action_delay, 2)
 
 
 def option_state(params: EnvParams):

@@ -48,6 +48,7 @@ MAX_EPISODE_STEPS = 20_000
 MAX_SCAN_PERIOD = 100
 MAX_ACTION_DELAY = 50
 MAX_SCAN_HISTORY = 8
+MAX_SCAN_STRIDE = 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +76,9 @@ class EnvParams:
     # Scans in the observation: the newest, then the k - 1 the policy saw before it (1: the
     # 44 values of the reference; more shows the movers' motion, which one scan cannot).
     scan_history: int = 1
+    # Control steps between the scans of the history: per step a mover moves about 1 cm,
+    # the LiDAR's noise is 1 cm, so consecutive scans barely show the motion.
+    scan_stride: int = 1
     n_substeps: int = 1
     v_max: float = V_MAX
     w_max: float = W_MAX
@@ -160,6 +164,7 @@ def make_params(
     scan_period: int = 1,
     action_delay: int = 0,
     scan_history: int = 1,
+    scan_stride: int = 1,
 ) -> EnvParams:
     """Build validated simulator parameters.
 
@@ -183,6 +188,8 @@ def make_params(
         scan_history: the scans in each observation (an integer in [1, 8]): the newest,
             then those of the previous ``scan_history - 1`` observations, appended after the
             usual 44 values (which stay as they are). 1 is the reference's observation.
+        scan_stride: control steps between the scans of the history (an integer in
+            [1, 20]): the past scans are those of ``stride, 2 * stride, ...`` steps before.
     """
     if reward not in REWARD_VARIANTS:
         raise ValueError(f"reward must be one of {', '.join(REWARD_VARIANTS)}; got {reward!r}")
@@ -195,7 +202,8 @@ def make_params(
         raise ValueError(f"lidar_dropout must be a probability in [0, 1); got {lidar_dropout!r}")
     for name, value, lo, hi in (("scan_period", scan_period, 1, MAX_SCAN_PERIOD),
                                 ("action_delay", action_delay, 0, MAX_ACTION_DELAY),
-                                ("scan_history", scan_history, 1, MAX_SCAN_HISTORY)):
+                                ("scan_history", scan_history, 1, MAX_SCAN_HISTORY),
+                                ("scan_stride", scan_stride, 1, MAX_SCAN_STRIDE)):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
             unit = "scans" if name == "scan_history" else "control steps"
             raise ValueError(f"{name} must be an integer in [{lo}, {hi}] ({unit}); got {value!r}")
@@ -229,6 +237,7 @@ def make_params(
         scan_period=int(scan_period),
         action_delay=int(action_delay),
         scan_history=int(scan_history),
+        scan_stride=int(scan_stride),
         n_substeps=n_substeps,
         fallback_start=fallback_start,
         fallback_goal=fallback_goal,
