@@ -4,7 +4,7 @@
 # paper-morl's MO-TD3 and TD3 on B, with the previous two scans in each observation.
 # Stopped early (their learning stalled at ~15% success by 600-1000 episodes, the plain
 # cells' at 60-90%: consecutive scans differ by about the LiDAR's noise); see scan-history.yaml.
-name: scan-history
+name: scan-history-consecutive
 description: "MO-TD3 and TD3 on B with env.scan_history 3 (124-value observations), 4000 episodes x seeds 0-4, tuned"
 algorithms: [mo-td3, td3]
 stages: [B]
