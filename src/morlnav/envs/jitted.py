@@ -4,8 +4,8 @@ Each call moves one flat float32 array each way: a jitted call with many small p
 leaves costs several times more in dispatch than the simulation itself. The layout:
 
 ``state``: pos(2) heading(1) goal(2) d0(1) mover_phase(M) time(1) steps(1) prev_action(2)
-scan(B with ``scan_period > 1``, plus B per past scan with ``scan_history > 1``) pending(2D, with
-``action_delay = D``)
+scan(B per scan held: (k - 1) s with ``scan_history = k``, ``scan_stride = s``; else 1 with
+``scan_period > 1``) pending(2D, with ``action_delay = D``)
 
 ``output`` of a step: key(K, 16-bit halves as floats) state(S) obs(O: 44, or more with
 ``scan_history > 1``) reward terminated truncated

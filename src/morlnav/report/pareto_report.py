@@ -14,7 +14,7 @@ from morlnav.evaluate.claims import (
     front_claims,
     per_seed_vector_return,
 )
-from morlnav.evaluate.pareto import dominance_margin, format_front_table, mean_points, sub_summary
+from morlnav.evaluate.pareto import format_front_table, sub_summary
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import check_episodes
 from morlnav.files import write_json
@@ -67,7 +67,6 @@ def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, e
     front = sub_summary(evaluated, range(n_grid))
     sweep_summary = sub_summary(evaluated, range(n_grid, n_grid + sweep))
     stage = evaluated["run"]["trained_stage"]
-    mean_front = mean_points(evaluated)  # any evaluated preference may dominate, as in the claims
     others, per_seed = [], {}
     names = run_names(against)
     algos = [read_config(d).algo for d in against]
@@ -80,9 +79,10 @@ def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, e
         per_seed[str(d)] = per_seed_vector_return(s)
         others.append({"run": str(d), "label": label, "vector_return": vec,
                        "success_rate": s["across_seeds"]["success_rate"],
-                       "collision_rate": s["across_seeds"]["collision_rate"],
-                       "dominance_margin": dominance_margin(mean_front, vec)})
+                       "collision_rate": s["across_seeds"]["collision_rate"]})
     claims = front_claims(evaluated, per_seed, grid, sweep)
+    for o in others:  # over every evaluated preference, as the claims reckon it
+        o["dominance_margin"] = claims["dominance"][o["run"]]["margin"]
     if console is not None:
         console.print(format_front_table(front))
         for line in _claim_lines(claims, {o["run"]: f"{o['label']} ({o['run']})" for o in others}):

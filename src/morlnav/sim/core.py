@@ -52,10 +52,10 @@ class EnvState(NamedTuple):
     prev_action: jax.Array  # (2,) normalised: the last command (what the policy sees)
     # The sim-to-real options' state; zero-sized when the option is off, so that the default
     # world carries nothing more (and checkpoints written before the options still load).
-    # The scans the state holds, flat: the normalised ranges last refreshed (n_beams, with
-    # scan_period > 1), then the scans of the previous (scan_history - 1) * scan_stride
-    # observations, newest first; (0,) when both options are off. One leaf, so checkpoints
-    # keep their layout.
+    # The scans the state holds, flat: with scan_history > 1 those of the previous
+    # (scan_history - 1) * scan_stride observations, newest first (the newest is the scan a
+    # scan_period > 1 holds); else, with scan_period > 1, the held scan; (0,) when both
+    # options are off. One leaf, so checkpoints keep their layout.
     scan: jax.Array
     pending: jax.Array  # (action_delay, 2) commands not yet in effect, oldest first, else (0, 2)
 
@@ -185,16 +185,16 @@ def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None
     if movers is None:
         movers = mover_positions(params, state.mover_phase, state.time)
     scan = sensed_ranges(key, params, state, movers, distances)
-    held = [scan] if params.scan_period > 1 else []
     past = []
     if params.scan_history > 1:
         n, stride = params.n_beams, params.scan_stride
-        past = state.scan[n * len(held):].reshape((params.scan_history - 1) * stride, n)
+        before = state.scan.reshape((params.scan_history - 1) * stride, n)
         # A fresh episode has seen nothing before: its past scans are its first (no motion).
-        past = jnp.where(state.steps == 0, scan[None], past)
-        state = state._replace(scan=jnp.concatenate([*held, scan, past[:-1].reshape(-1)]))
-        past = [past[stride - 1::stride].reshape(-1)]  # the scans of stride, 2 stride, ... steps before
-    elif held:
+        before = jnp.where(state.steps == 0, scan[None], before)
+        # Newest first: the first is also the scan a scan_period > 1 holds (sensed_ranges).
+        state = state._replace(scan=jnp.concatenate([scan, before[:-1].reshape(-1)]))
+        past = [before[stride - 1::stride].reshape(-1)]  # the scans of stride, 2 stride, ... steps before
+    elif params.scan_period > 1:
         state = state._replace(scan=scan)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
     obs = jnp.concatenate([
@@ -215,8 +215,11 @@ def observation(key, params: EnvParams, state: EnvState, movers=None):
 def option_shapes(params: EnvParams) -> tuple[tuple[int], tuple[int, int]]:
     """The shapes of ``EnvState.scan`` and ``EnvState.pending``: zero-sized when the option
     is off."""
-    held = params.n_beams if params.scan_period > 1 else 0
-    return (held + params.n_beams * (params.scan_history - 1) * params.scan_stride,), (params.action_delay, 2)
+    if params.scan_history > 1:  # the last observations' scans, the held one among them
+        scans = (params.scan_history - 1) * params.scan_stride
+    else:
+        scans = 1 if params.scan_period > 1 else 0
+    return (params.n_beams * scans,), (params.action_delay, 2)
 
 
 def option_state(params: EnvParams):

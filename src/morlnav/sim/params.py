@@ -186,7 +186,7 @@ def make_params(
         action_delay: control steps (an integer in [0, 50]) between a command and its
             effect on the robot.
         scan_history: the scans in each observation (an integer in [1, 8]): the newest,
-            then those of the previous ``scan_history - 1`` observations, appended after the
+            then ``scan_history - 1`` earlier ones (see ``scan_stride``), appended after the
             usual 44 values (which stay as they are). 1 is the reference's observation.
         scan_stride: control steps between the scans of the history (an integer in
             [1, 20]): the past scans are those of ``stride, 2 * stride, ...`` steps before.

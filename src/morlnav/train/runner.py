@@ -108,8 +108,9 @@ class Trainer:
 
 def replay_bytes(cfg: RunConfig) -> int:
     """The memory the replay buffers of ``cfg`` take, all seeds together."""
-    agent = make_agent(cfg.algo, cfg.agent, observation_size(cfg.env))
-    row = 2 * observation_size(cfg.env) + agent.stored_action_dim + N_OBJECTIVES + 1
+    obs_size = observation_size(cfg.env)
+    agent = make_agent(cfg.algo, cfg.agent, obs_size)
+    row = 2 * obs_size + agent.stored_action_dim + N_OBJECTIVES + 1
     return 4 * row * cfg.agent.buffer_size * len(cfg.seeds)
 
 
