@@ -17,8 +17,15 @@ own: it is not a dependency of morlnav). Usage::
     python benchmarks/capql_peer.py --mo-run runs/paper-morl/mo-td3_B_tuned --every 50000 \\
         --out runs/capql/B_seed0.json --seed 0
 
+or in two parts (CAPQL first, with the MO-TD3 run's steps; the comparison once the run
+exists: ``--capql-json`` reads the evaluations instead of training)::
+
+    python benchmarks/capql_peer.py --stage B --steps 752794 --grid 3 --every 250000 --out runs/capql/B_seed0.json
+    python benchmarks/capql_peer.py --mo-run RUN --capql-json runs/capql/B_seed0.json --out runs/capql/B_vs.json
+
 Prints a Markdown table and writes ``--out`` (JSON: every evaluation of CAPQL's front with
-its steps and training seconds, and MO-TD3's front).
+its steps and training seconds, and MO-TD3's front); ``--out`` is rewritten after each of
+CAPQL's evaluations, so a stopped run keeps what it measured.
 """
 
 from __future__ import annotations
@@ -76,49 +83,80 @@ def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
     return None
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--mo-run", type=Path, required=True, help="a trained MO-TD3 run directory")
-    ap.add_argument("--steps", type=int, default=None, help="CAPQL's environment steps (default: the run's)")
-    ap.add_argument("--every", type=int, default=50_000, help="steps between evaluations of CAPQL's front")
-    ap.add_argument("--grid", type=int, default=2, help="partitions of the weights grid (2: 10 preferences)")
-    ap.add_argument("--eval-episodes", type=int, default=100)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, required=True)
-    args = ap.parse_args()
-
+def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episodes: int, seed: int,
+                out: Path) -> list[dict]:
+    """Train CAPQL for ``steps`` environment steps, its front scored every ``every`` steps;
+    ``out`` is rewritten after each evaluation, so a stopped run keeps what it measured."""
     import gymnasium as gym
     from morl_baselines.multi_policy.capql.capql import CAPQL
 
-    cfg = read_config(args.mo_run)
-    stage = cfg.env.stage
-    record = latest_record(args.mo_run)
-    steps = args.steps or int(np.mean(record["total_steps"]))
-    weights = weight_grid(args.grid)
     env_id = env_ids(stage)["mo"]
-    agent = CAPQL(gym.make(env_id), log=False, seed=args.seed)
+    agent = CAPQL(gym.make(env_id), log=False, seed=seed)
     evals, trained, seconds = [], 0, 0.0
     while trained < steps:
-        chunk = min(args.every, steps - trained)
+        chunk = min(every, steps - trained)
         t0 = time.perf_counter()
         agent.train(total_timesteps=chunk, eval_env=gym.make(env_id), ref_point=np.zeros(len(OBJECTIVES)),
                     eval_freq=10**12)
         seconds += time.perf_counter() - t0
         trained += chunk
-        front = capql_front(agent, stage, weights, args.eval_episodes)
+        front = capql_front(agent, stage, weights, episodes)
         evals.append({"steps": trained, "train_seconds": seconds, **front})
         print(f"CAPQL {trained:,} steps, {seconds:,.0f} s: hypervolume {front['hypervolume']:.3f}, EU "
               f"{front['expected_utility']:.3f}, safety-heavy success {front['safety']['success_rate']:.2f} "
               f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
+        write(out, {"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist(),
+                    "capql": evals})
+    return evals
+
+
+def write(path: Path, result: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(path)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--mo-run", type=Path, default=None,
+                    help="a trained MO-TD3 run directory to compare with (its stage and steps are the defaults)")
+    ap.add_argument("--stage", default=None, help="the stage without --mo-run (default B)")
+    ap.add_argument("--steps", type=int, default=None, help="CAPQL's environment steps (default: the run's)")
+    ap.add_argument("--every", type=int, default=50_000, help="steps between evaluations of CAPQL's front")
+    ap.add_argument("--grid", type=int, default=2, help="partitions of the weights grid (2: 10 preferences, 3: 20)")
+    ap.add_argument("--eval-episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--capql-json", type=Path, default=None,
+                    help="compare the CAPQL evaluations of an earlier --out instead of training")
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+
+    record = cfg = None
+    if args.mo_run is not None:
+        cfg = read_config(args.mo_run)
+        record = latest_record(args.mo_run)
+    if args.capql_json is not None:
+        done = json.loads(args.capql_json.read_text())
+        stage, steps, evals = done["stage"], done["steps_per_seed"], done["capql"]
+        weights = np.asarray(done["weights"], np.float32)
+    else:
+        stage = cfg.env.stage if cfg is not None else (args.stage or "B")
+        if args.steps is None and record is None:
+            ap.error("--steps is needed without --mo-run")
+        steps = args.steps or int(np.mean(record["total_steps"]))
+        weights = weight_grid(args.grid)
+        evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out)
+    if args.mo_run is None:
+        return
     ours = mo_front(args.mo_run, weights, args.eval_episodes)
     ours_seconds = float(record.get("wall_seconds", float("nan"))) / len(cfg.seeds)  # seeds ran in one program
     final = evals[-1]
     reach = mo_time_to(args.mo_run, final["hypervolume"])
-    result = {"stage": stage, "steps_per_seed": steps, "capql": evals, "mo_td3": {**ours, "run": str(args.mo_run),
-              "seeds": list(cfg.seeds), "train_seconds_per_seed": ours_seconds,
-              "seconds_to_capql_hypervolume": reach}}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1))
+    result = {"stage": stage, "steps_per_seed": steps, "weights": weights.tolist(), "capql": evals,
+              "mo_td3": {**ours, "run": str(args.mo_run), "seeds": list(cfg.seeds),
+                         "train_seconds_per_seed": ours_seconds, "seconds_to_capql_hypervolume": reach}}
+    write(args.out, result)
     print("\n| learner | env steps per seed | hypervolume | EU | safety-heavy success | safety-heavy collisions "
           "| training seconds per seed |\n|---|---|---|---|---|---|---|")
     ours_steps = int(np.mean(record["total_steps"]))

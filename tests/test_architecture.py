@@ -163,7 +163,7 @@ def test_each_algorithm_has_only_its_own_settings():
     assert "tau" not in keys["dqn"] and "eps_decay" not in keys["td3"]
     assert keys["mo-td3"] == keys["td3"] | {"component_scale", "relabel_weights", "preference_alpha"}
     assert keys["envelope-dqn"] == keys["dqn"] | {"component_scale", "relabel_weights", "preference_alpha",
-                                                  "homotopy_steps"}
+                                                  "homotopy_steps", "homotopy_final"}
     shared = set(f.name for f in dataclasses.fields(AgentSettings))
     assert all(shared <= k for k in keys.values())
 

@@ -115,6 +115,12 @@ def test_homotopy_lambda_goes_linearly_from_zero_to_one():
     cfg = EnvelopeSettings(homotopy_steps=100)
     got = [float(envelope_dqn.homotopy_lambda(cfg, u)) for u in (0, 25, 100, 1000)]
     assert got == [0.0, 0.25, 1.0, 1.0]
+    half = EnvelopeSettings(homotopy_steps=100, homotopy_final=0.5)
+    assert [float(envelope_dqn.homotopy_lambda(half, u)) for u in (0, 50, 100, 1000)] == [0.0, 0.25, 0.5, 0.5]
+    off = EnvelopeSettings(homotopy_steps=100, homotopy_final=0.0)
+    assert [float(envelope_dqn.homotopy_lambda(off, u)) for u in (0, 50, 1000)] == [0.0, 0.0, 0.0]
+    with pytest.raises(ConfigError, match="agent.homotopy_final"):
+        build_config("envelope-dqn", "empty", settings={"agent.homotopy_final": 1.5})
 
 
 # ----------------------------------------------------------------------------- preferences

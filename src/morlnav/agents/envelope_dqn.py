@@ -11,8 +11,9 @@ the best next value over actions *and* over the preferences of ``W``:
 (the action chosen by the online network under double DQN). The loss is a **homotopy**
 between the vector loss and the scalarised one,
 ``(1 - lambda) |y - Q(s, a, w)|^2 + lambda |w . y - w . Q(s, a, w)|``, with ``lambda`` going
-linearly from 0 to 1 over ``homotopy_steps`` gradient steps: the vector loss gives a
-smooth landscape early, the scalarised one the utility the policy is judged by.
+linearly from 0 to ``homotopy_final`` (the paper's 1) over ``homotopy_steps`` gradient steps:
+the vector loss gives a smooth landscape early, the scalarised one the utility the policy is
+judged by. ``homotopy_final = 0`` keeps the vector loss alone.
 
 Target copies and epsilon as in :mod:`morlnav.agents.dqn`.
 """
@@ -40,7 +41,10 @@ N_ACTIONS = N_DISCRETE
 class EnvelopeSettings(DQNSettings, MultiObjectiveSettings):
     """Envelope MO-DQN's settings: DQN's, the multi-objective ones and the homotopy."""
 
-    homotopy_steps: int = setting(100_000, ge=1)  # gradient steps for lambda to go from 0 to 1
+    homotopy_steps: int = setting(100_000, ge=1)  # gradient steps for lambda to go from 0 to its final value
+    # lambda's final value: 1 the paper's (the scalarised loss alone at the end), 0 the vector
+    # loss alone throughout (MORL-Baselines' default: its homotopy is off unless asked for).
+    homotopy_final: float = setting(1.0, ge=0.0, le=1.0)
 
 
 class EnvelopeState(NamedTuple):
@@ -78,8 +82,9 @@ def envelope_target(cfg: EnvelopeSettings, w, q_next_eval, q_next_select, reward
 
 
 def homotopy_lambda(cfg: EnvelopeSettings, updates):
-    """The weight of the scalarised loss after ``updates`` gradient steps: 0 -> 1 linearly."""
-    return jnp.clip(jnp.asarray(updates, jnp.float32) / cfg.homotopy_steps, 0.0, 1.0)
+    """The weight of the scalarised loss after ``updates`` gradient steps: linearly from 0 to
+    ``homotopy_final`` over ``homotopy_steps``, then constant."""
+    return cfg.homotopy_final * jnp.clip(jnp.asarray(updates, jnp.float32) / cfg.homotopy_steps, 0.0, 1.0)
 
 
 def make(cfg: EnvelopeSettings, obs_size: int = OBS_SIZE) -> Agent:
