@@ -21,7 +21,13 @@ or in two parts (CAPQL first, with the MO-TD3 run's steps; the comparison once t
 exists: ``--capql-json`` reads the evaluations instead of training)::
 
     python benchmarks/capql_peer.py --stage B --steps 752794 --grid 3 --every 250000 --out runs/capql/B_seed0.json
-    python benchmarks/capql_peer.py --mo-run RUN --capql-json runs/capql/B_seed0.json --out runs/capql/B_vs.json
+    python benchmarks/capql_peer.py --mo-run RUN --capql-json runs/capql/B_seed0.json --match-steps \\
+        --out runs/capql/B_vs.json
+
+``--match-steps`` evaluates every kept policy file of the MO-TD3 run (train it with
+``--set train.keep_checkpoints=N``) the way CAPQL's front is: MO-TD3 at CAPQL's step counts,
+and its wall-clock to CAPQL's hypervolume on the same measure (without it, the wall-clock
+comes from the run's training-time front in ``pareto.csv``: fewer preferences and episodes).
 
 Prints a Markdown table and writes ``--out`` (JSON: every evaluation of CAPQL's front with
 its steps and training seconds, and MO-TD3's front); ``--out`` is rewritten after each of
@@ -64,6 +70,46 @@ def mo_front(run_dir: Path, weights: np.ndarray, episodes: int) -> dict:
     safety = evaluate_run(run_dir, episodes, weights=NAMED_PREFERENCES["safety"])["across_seeds"]
     return {"hypervolume": f["hypervolume"]["mean"], "expected_utility": f["expected_utility"]["mean"],
             "safety": {k: safety[k]["mean"] for k in ("success_rate", "collision_rate")}}
+
+
+def steps_at_episodes(run_dir: Path) -> dict[int, tuple[float, float]]:
+    """``{episode: (environment steps per seed, wall seconds)}`` from the run's episodes.csv
+    (steps: the mean over seeds of each seed's count when it finished that episode)."""
+    per_seed: dict[int, dict[str, int]] = {}
+    wall: dict[int, float] = {}
+    for r in csv.DictReader((run_dir / "episodes.csv").open()):
+        e = int(r["episode"])
+        per_seed.setdefault(e, {})[r["seed"]] = int(r["total_steps"])
+        wall[e] = max(wall.get(e, 0.0), float(r["wall_seconds"]))
+    return {e: (float(np.mean(list(v.values()))), wall[e]) for e, v in per_seed.items()}
+
+
+def mo_curve(run_dir: Path, weights: np.ndarray, episodes: int) -> list[dict]:
+    """MO-TD3 over its training: every kept policy file of the run, evaluated as
+    :func:`mo_front` does (each alone, in a folder of its own with the run's config), with
+    its steps per seed and the run's wall seconds at that episode. Needs the run's policy
+    files kept (``--set train.keep_checkpoints=N``)."""
+    import shutil
+    import tempfile
+
+    from morlnav.runs.checkpoint import episodes_of
+
+    at = steps_at_episodes(run_dir)
+    out = []
+    for f in sorted((run_dir / "policies").glob("policy-*.npz")):
+        e = episodes_of(f)
+        if e not in at:
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            snap = Path(tmp) / "snap"
+            (snap / "policies").mkdir(parents=True)
+            shutil.copy(run_dir / "config.yaml", snap / "config.yaml")
+            shutil.copy(f, snap / "policies" / f.name)
+            front = mo_front(snap, weights, episodes)
+        out.append({"episode": e, "steps_per_seed": at[e][0], "wall_seconds": at[e][1], **front})
+        print(f"MO-TD3 episode {e} ({at[e][0]:,.0f} steps per seed, {at[e][1]:,.0f} s): hypervolume "
+              f"{front['hypervolume']:.3f}, EU {front['expected_utility']:.3f}", flush=True)
+    return out
 
 
 def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
@@ -129,6 +175,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--capql-json", type=Path, default=None,
                     help="compare the CAPQL evaluations of an earlier --out instead of training")
+    ap.add_argument("--match-steps", action="store_true",
+                    help="also evaluate every kept policy file of the MO-TD3 run: MO-TD3 at CAPQL's step "
+                         "counts, and its time to CAPQL's hypervolume on the same measure")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
 
@@ -149,21 +198,38 @@ def main() -> None:
         evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out)
     if args.mo_run is None:
         return
+    curve = mo_curve(args.mo_run, weights, args.eval_episodes) if args.match_steps else []
+    # For each CAPQL evaluation, the kept MO-TD3 policy nearest it in steps per seed.
+    matched = [min(curve, key=lambda m, n=c["steps"]: abs(m["steps_per_seed"] - n)) for c in evals] if curve else []
     ours = mo_front(args.mo_run, weights, args.eval_episodes)
     ours_seconds = float(record.get("wall_seconds", float("nan"))) / len(cfg.seeds)  # seeds ran in one program
     final = evals[-1]
-    reach = mo_time_to(args.mo_run, final["hypervolume"])
+    if curve:  # the same measure as CAPQL's: the suite's front of each kept policy
+        reach = next((m["wall_seconds"] for m in curve if m["hypervolume"] >= final["hypervolume"]), None)
+    else:  # the run's own training-time front (pareto.csv: fewer preferences and episodes)
+        reach = mo_time_to(args.mo_run, final["hypervolume"])
     result = {"stage": stage, "steps_per_seed": steps, "weights": weights.tolist(), "capql": evals,
               "mo_td3": {**ours, "run": str(args.mo_run), "seeds": list(cfg.seeds),
-                         "train_seconds_per_seed": ours_seconds, "seconds_to_capql_hypervolume": reach}}
+                         "train_seconds_per_seed": ours_seconds, "seconds_to_capql_hypervolume": reach,
+                         "curve": curve, "at_capql_steps": matched}}
     write(args.out, result)
     print("\n| learner | env steps per seed | hypervolume | EU | safety-heavy success | safety-heavy collisions "
           "| training seconds per seed |\n|---|---|---|---|---|---|---|")
     ours_steps = int(np.mean(record["total_steps"]))
-    for name, n, r, s in (("CAPQL (morl-baselines)", steps, final, final["train_seconds"]),
+    for name, n, r, s in (("CAPQL (morl-baselines)", final["steps"], final, final["train_seconds"]),
                           (f"MO-TD3 ({len(cfg.seeds)} seeds)", ours_steps, ours, ours_seconds)):
         print(f"| {name} | {n:,} | {r['hypervolume']:.3f} | {r['expected_utility']:.3f} | "
               f"{r['safety']['success_rate']:.1%} | {r['safety']['collision_rate']:.1%} | {s:,.0f} |")
+    if matched:
+        print("\n| env steps per seed: CAPQL / MO-TD3 (episode) | hypervolume CAPQL / MO-TD3 | EU CAPQL / MO-TD3 "
+              "| safety-heavy success CAPQL / MO-TD3 | safety-heavy collisions CAPQL / MO-TD3 "
+              "| training seconds per seed CAPQL / MO-TD3 |\n|---|---|---|---|---|---|")
+        for c, m in zip(evals, matched, strict=True):
+            print(f"| {c['steps']:,} / {m['steps_per_seed']:,.0f} ({m['episode']}) | {c['hypervolume']:.3f} / "
+                  f"{m['hypervolume']:.3f} | {c['expected_utility']:.3f} / {m['expected_utility']:.3f} | "
+                  f"{c['safety']['success_rate']:.1%} / {m['safety']['success_rate']:.1%} | "
+                  f"{c['safety']['collision_rate']:.1%} / {m['safety']['collision_rate']:.1%} | "
+                  f"{c['train_seconds']:,.0f} / {m['wall_seconds'] / len(cfg.seeds):,.0f} |")
     if reach is not None:
         print(f"\nMO-TD3 reached CAPQL's final hypervolume after {reach:,.0f} s of its training (its seeds together), "
               f"CAPQL after {final['train_seconds']:,.0f} s: {final['train_seconds'] / max(reach, 1e-9):.1f}x")
