@@ -49,6 +49,7 @@ from morlnav.envs.registration import env_ids
 from morlnav.evaluate import evaluate_front_run, evaluate_policy, evaluate_run
 from morlnav.evaluate.pareto import front_metrics
 from morlnav.experiment.cells import latest_record
+from morlnav.files import write_json
 from morlnav.runs import read_config
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -117,15 +118,15 @@ def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
     ``hypervolume`` (mean over seeds), from pareto.csv and episodes.csv; None if never."""
     try:
         rows = list(csv.DictReader((run_dir / "pareto.csv").open()))
-        wall = {int(r["episode"]): float(r["wall_seconds"]) for r in csv.DictReader((run_dir / "episodes.csv").open())}
+        at = steps_at_episodes(run_dir)
     except OSError:
         return None
     by_episode: dict[int, list[float]] = {}
     for r in rows:
         by_episode.setdefault(int(r["episode"]), []).append(float(r["hypervolume"]))
     for episode in sorted(by_episode):
-        if np.mean(by_episode[episode]) >= hypervolume and episode in wall:
-            return wall[episode]
+        if np.mean(by_episode[episode]) >= hypervolume and episode in at:
+            return at[episode][1]
     return None
 
 
@@ -151,16 +152,9 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
         print(f"CAPQL {trained:,} steps, {seconds:,.0f} s: hypervolume {front['hypervolume']:.3f}, EU "
               f"{front['expected_utility']:.3f}, safety-heavy success {front['safety']['success_rate']:.2f} "
               f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
-        write(out, {"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist(),
-                    "capql": evals})
+        write_json({"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist(),
+                    "capql": evals}, out)
     return evals
-
-
-def write(path: Path, result: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    tmp.replace(path)
 
 
 def main() -> None:
@@ -201,7 +195,10 @@ def main() -> None:
     curve = mo_curve(args.mo_run, weights, args.eval_episodes) if args.match_steps else []
     # For each CAPQL evaluation, the kept MO-TD3 policy nearest it in steps per seed.
     matched = [min(curve, key=lambda m, n=c["steps"]: abs(m["steps_per_seed"] - n)) for c in evals] if curve else []
-    ours = mo_front(args.mo_run, weights, args.eval_episodes)
+    # The run's newest policy is the curve's last point when its files were all kept.
+    newest = curve[-1] if curve and curve[-1]["episode"] == record.get("episodes") else None
+    ours = {k: newest[k] for k in ("hypervolume", "expected_utility", "safety")} if newest else \
+        mo_front(args.mo_run, weights, args.eval_episodes)
     ours_seconds = float(record.get("wall_seconds", float("nan"))) / len(cfg.seeds)  # seeds ran in one program
     final = evals[-1]
     if curve:  # the same measure as CAPQL's: the suite's front of each kept policy
@@ -212,7 +209,7 @@ def main() -> None:
               "mo_td3": {**ours, "run": str(args.mo_run), "seeds": list(cfg.seeds),
                          "train_seconds_per_seed": ours_seconds, "seconds_to_capql_hypervolume": reach,
                          "curve": curve, "at_capql_steps": matched}}
-    write(args.out, result)
+    write_json(result, args.out)
     print("\n| learner | env steps per seed | hypervolume | EU | safety-heavy success | safety-heavy collisions "
           "| training seconds per seed |\n|---|---|---|---|---|---|---|")
     ours_steps = int(np.mean(record["total_steps"]))
