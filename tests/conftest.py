@@ -1,12 +1,19 @@
-"""Test-wide settings: headless rendering (no display on CI machines)."""
+"""Test-wide settings: headless rendering (no display on CI machines), and one XLA
+compilation cache for the whole session and the processes it starts (the CLI, a grid's
+workers, a study's trials): the tests train the same tiny configurations many times, each
+process compiling the same programs again otherwise."""
 
+import atexit
 import os
+import shutil
+import tempfile
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
-
-
+if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # set before JAX is imported, inherited by subprocesses
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="morlnav-tests-jax-cache-")
+    atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
 
 import pytest  # noqa: E402
 

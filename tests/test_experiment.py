@@ -522,3 +522,22 @@ def test_workers_share_the_cpus_without_overlap(monkeypatch):
     assert env["OMP_NUM_THREADS"] == "1" and "--xla_cpu_multi_thread_eigen=false" in env["XLA_FLAGS"]
     assert "eigen" not in backends.thread_env(2)["XLA_FLAGS"]
     assert backends.default_workers(1) == 1 and backends.default_workers(99) == 5
+
+
+def test_local_workers_share_the_grids_compilation_cache(monkeypatch, tmp_path):
+    from morlnav.experiment import backends
+
+    class Launched(Exception):
+        pass
+
+    def launch(out, cell, attempt, env, replace):
+        raise Launched(env[backends.CACHE_VARIABLE])
+
+    monkeypatch.setattr(backends, "_launch", launch)
+    monkeypatch.delenv(backends.CACHE_VARIABLE, raising=False)
+    with pytest.raises(Launched) as launched:
+        backends.LocalBackend(1).run(tmp_path, ["cell"], retries=0, replace=False, monitor=None,
+                                     interrupted=lambda: 0)
+    assert Path(str(launched.value)) == (tmp_path / "jax-cache").resolve()
+    monkeypatch.setenv(backends.CACHE_VARIABLE, str(tmp_path / "elsewhere"))  # one the user named wins
+    assert backends.cache_env(tmp_path) == {backends.CACHE_VARIABLE: str(tmp_path / "elsewhere")}

@@ -9,7 +9,8 @@ file ``DIR/.stop``, made on Ctrl-C) lets every running cell finish and save its 
 - :class:`LocalBackend`: ``workers`` processes at a time, each ``python -m
   morlnav.experiment.worker`` pinned to its own share of the CPUs with XLA's, OpenMP's and
   BLAS's threads capped to it, so that workers do not oversubscribe the machine; started
-  in a session of their own (Ctrl-C reaches the runner, which asks them to stop).
+  in a session of their own (Ctrl-C reaches the runner, which asks them to stop); they
+  share one compilation cache, ``DIR/jax-cache`` (or ``$JAX_COMPILATION_CACHE_DIR``).
 - :class:`RayBackend`: one Ray task per cell (``num_cpus``, ``num_gpus``, ``max_retries``)
   on a cluster joined at ``address`` (started with ``ray start --head``) or on a Ray
   started in this process. The experiment's folder must be on a filesystem every node
@@ -63,6 +64,18 @@ def available_cpus() -> list[int]:
         return sorted(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return list(range(os.cpu_count() or 1))
+
+
+# XLA's compiled programs, shared by a grid's local workers: cells of one algorithm compile the
+# same programs, and a resumed or retried cell starts in ~20 s instead of ~70 s on 2 cores.
+CACHE = "jax-cache"
+CACHE_VARIABLE = "JAX_COMPILATION_CACHE_DIR"
+
+
+def cache_env(out: Path) -> dict[str, str]:
+    """The compilation cache the workers of a grid in ``out`` share: ``out/jax-cache``,
+    unless the environment names one already."""
+    return {CACHE_VARIABLE: os.environ.get(CACHE_VARIABLE) or str((Path(out) / CACHE).resolve())}
 
 
 def thread_env(threads: int) -> dict[str, str]:
@@ -135,7 +148,7 @@ class LocalBackend:
             interrupted: Callable[[], int]) -> list[CellResult]:
         workers = self.workers or default_workers(len(cells))
         slots, threads = self._cpus(workers)
-        env = {**os.environ, **thread_env(threads)}
+        env = {**os.environ, **thread_env(threads), **cache_env(out)}
         queue = deque((c, 1) for c in cells)
         running: dict[int, _Job] = {}
         results: list[CellResult] = []

@@ -3,6 +3,7 @@
     DIR/experiment.yaml    the resolved grid (every cell's config), written before any cell starts
     DIR/CELL/              one run directory per cell (morlnav.runs), with progress.json
     DIR/logs/CELL.log      what each attempt at the cell printed (errors, tracebacks)
+    DIR/jax-cache/         XLA's compiled programs, shared by the local workers
 
 Running a grid into a DIR that holds another (a different ``experiment.yaml``) is refused
 unless ``force``; then the new grid is recorded, and each cell whose config changed is

@@ -28,13 +28,11 @@ resumed from its run's last checkpoint, and trials are added until the study hol
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import io
 import json
 import logging
-import os
 import shlex
 from collections.abc import Callable
 from pathlib import Path
@@ -61,8 +59,6 @@ STUDY_NAME = "morlnav"
 IDENTITY = "morlnav"  # the study's user attribute that records what it tunes
 OBJECTIVES = ("success", "hypervolume")
 SIGNIFICANT_DIGITS = 3
-CACHE = "jax-cache"
-CACHE_VARIABLE = "JAX_COMPILATION_CACHE_DIR"
 
 
 def _optuna():
@@ -261,21 +257,6 @@ def _resumed_trials(study) -> list:
     return [optuna.Trial(study, t._trial_id) for t in running]
 
 
-@contextlib.contextmanager
-def _compilation_cache(out: Path):
-    """The local workers (started while this holds) share ``DIR/jax-cache``, unless the
-    environment names a cache already: a 20-second segment instead of a 70-second one on
-    2 cores, once its program is compiled."""
-    if CACHE_VARIABLE in os.environ:
-        yield
-        return
-    os.environ[CACHE_VARIABLE] = str((out / CACHE).resolve())
-    try:
-        yield
-    finally:
-        os.environ.pop(CACHE_VARIABLE, None)
-
-
 def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=None, parallel: int | None = None,
               retries: int = 1, console: Console | None = None, live: bool | None = None,
               objective_fn: Callable[[Path, StudyRequest], tuple[float, list[float]]] = objective_value):
@@ -321,8 +302,7 @@ def _run_batch(out, study, request, batch, backend, retries, console, live, obje
         grid = Experiment(f"study {out.name}", f"{request.algo} trials to {rung} episodes", str(out / STUDY_FILE),
                           cells)
         try:
-            with _compilation_cache(out):
-                run_experiment(grid, out, backend=backend, retries=retries, force=True, console=console, live=live)
+            run_experiment(grid, out, backend=backend, retries=retries, force=True, console=console, live=live)
         except GridFailed as exc:
             console.print(f"[yellow]{escape(str(exc))}[/yellow]")
         for t, cell in zip(due, cells, strict=True):
