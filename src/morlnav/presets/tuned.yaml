@@ -53,7 +53,9 @@ mo-ddpg:
     pareto_every: 100
 envelope-dqn:
   agent:
-    relabel_weights: 4
+    # 2, not 4: the envelope's max over fewer preferences; 5 seeds x 4000 episodes on B gave
+    # hypervolume 0.64 against 0.29 and 84% balanced success against 21% (BENCHMARKS.md).
+    relabel_weights: 2
     homotopy_steps: 100000
   train:
     pareto_every: 100

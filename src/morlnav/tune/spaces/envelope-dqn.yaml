@@ -2,7 +2,7 @@
 agent.lr: {low: 1.0e-4, high: 1.0e-3, log: true}
 agent.eps_decay: {choices: [0.9995, 0.9998, 0.9999]}
 agent.target_update_every: {choices: [250, 500, 1000, 2000]}
-agent.relabel_weights: {choices: [2, 4, 8]}
+agent.relabel_weights: {choices: [1, 2, 4]}
 agent.homotopy_steps: {choices: [20000, 100000, 300000]}
 agent.homotopy_final: {choices: [0.0, 0.5, 1.0]}  # 0: the vector loss alone
 agent.train_every: {choices: [2, 4, 8]}
