@@ -117,14 +117,12 @@ def snapshot(run_dir: Path) -> dict[str, bytes]:
 
 
 @pytest.fixture(scope="module", autouse=True)
-def compile_cache(tmp_path_factory):
-    """A persistent compilation cache, shared with subprocesses."""
-    configured = jax.config.jax_compilation_cache_dir
-    path = configured or str(tmp_path_factory.mktemp("jax_cache"))
+def compile_cache():
+    """The session's persistent compilation cache (conftest.py), every program written to it
+    while this module runs; the environment that shares it with subprocesses."""
+    path = jax.config.jax_compilation_cache_dir
     saved = {name: getattr(jax.config, name) for name in (
-        "jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
-        "jax_persistent_cache_min_entry_size_bytes")}
-    jax.config.update("jax_compilation_cache_dir", path)
+        "jax_persistent_cache_min_compile_time_secs", "jax_persistent_cache_min_entry_size_bytes")}
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
