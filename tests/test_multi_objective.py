@@ -37,7 +37,7 @@ from morlnav.api import train
 from morlnav.cli.main import app
 from morlnav.evaluate import pareto
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
-from morlnav.runs import WEIGHT_COLUMNS
+from morlnav.runs import WEIGHT_COLUMNS, rundir
 from morlnav.runs.config import ConfigError, build_config
 from morlnav.sim.core import OBS_SIZE
 
@@ -465,6 +465,18 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path):
     sweep = read_csv(out / "safety_sweep.csv")
     assert [float(r["w_safety"]) for r in sweep] == [0.0, 0.5, 1.0]
     assert_one_line_error(cli.invoke(app, ["pareto", str(so_dir), "--out", str(tmp_path / "x")]), "single-objective")
+    # Without --out the report goes beside its run (two runs' reports never overwrite each
+    # other), and replacing the run clears it with the run's other files.
+    copy = tmp_path / "copy"
+    shutil.copytree(mo_dir, copy)
+    res = cli.invoke(app, ["pareto", str(copy), "--grid", "1", "--sweep", "3", "--episodes", "2"])
+    assert res.exit_code == 0, res.output
+    beside = json.loads((copy / "pareto" / "pareto.json").read_text())["front"]
+    assert beside.pop("run")["dir"] == str(copy)
+    assert beside == {k: v for k, v in report["front"].items() if k != "run"}  # the same evaluation
+    assert not (tmp_path / "pareto" / "copy").exists()
+    rundir.clear_run(copy)
+    assert sorted(p.name for p in copy.iterdir()) == []
     # plot on a multi-objective run: the usual figures plus the hypervolume over training.
     res = cli.invoke(app, ["plot", str(mo_dir), "--out", str(tmp_path / "fig"), "--window", "10"])
     assert res.exit_code == 0, res.output

@@ -385,14 +385,17 @@ def pareto(
     run_dir: Annotated[Path, typer.Argument(help="A multi-objective training run directory.")],
     against: Annotated[list[Path] | None, typer.Option(
         help="Single-objective runs to draw on the front (repeat the option).")] = None,
-    out: Annotated[Path, typer.Option(help="Folder for pareto.json, the figures and their CSVs.")] = Path("pareto"),
+    out: Annotated[Path | None, typer.Option(
+        help="Folder for pareto.json, the figures and their CSVs [default: RUN_DIR/pareto].")] = None,
     grid: Annotated[int, typer.Option(help="Partitions of the weights grid (3: 20 preferences).")] = 3,
     sweep: Annotated[int, typer.Option(help="Points of the safety-weight sweep (>= 2).")] = 6,
     episodes: Annotated[int, typer.Option(help="Suite episodes per preference and seed.")] = 50,
 ) -> None:
     """The front with single-objective agents on it, the safety sweep, the hypervolume over training."""
     from morlnav import api
+    from morlnav.runs.rundir import PARETO_REPORT
 
+    out = run_dir / PARETO_REPORT if out is None else out  # beside its run: two runs' reports never collide
     paths = api.pareto_report(run_dir, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
                               console=_console())
     for p in paths:

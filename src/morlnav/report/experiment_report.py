@@ -63,6 +63,7 @@ from morlnav.report.figures import (
 )
 from morlnav.report.pareto_figures import front_figure
 from morlnav.runs.config import ConfigError
+from morlnav.runs.rundir import EVALUATION
 from morlnav.sim.rewards import OBJECTIVES
 
 WINDOW = 100  # episodes per point, as the paper's curves
@@ -100,7 +101,7 @@ class _CellResults:
         self.run: Run = load_run(run_dir)
         self.record = record = latest_record(run_dir)
         key = {"episodes": episodes}
-        self.eval = cached(run_dir, record, "eval.json", key, lambda: evaluate_run(run_dir, episodes))
+        self.eval = cached(run_dir, record, EVALUATION, key, lambda: evaluate_run(run_dir, episodes))
         self.transfer = None  # the suite in MuJoCo (balanced preference for multi-objective cells)
         if transfer:
             from morlnav.evaluate.transfer import evaluate_transfer_run

@@ -7,6 +7,8 @@ there, and the lock that makes one training process its only writer.
     DIR/checkpoints/       ckpt-EEEEEEEE.npz and latest.json        (morlnav.runs.checkpoint)
     DIR/policies/          policy-EEEEEEEE.npz beside each checkpoint (morlnav.runs.policy)
     DIR/tb/                TensorBoard events, one folder per seed
+    DIR/eval.json          ``morlnav eval``'s and the report's evaluation (a cache)
+    DIR/pareto/            ``morlnav pareto``'s report, where no other --out is given
     DIR/.lock              while a process trains into DIR (its holder inside)
 
 :func:`plan_run` checks a request against the directory without writing anything, so that
@@ -40,8 +42,12 @@ PARETO = "pareto.csv"
 CHECKPOINTS = "checkpoints"
 POLICIES = "policies"
 TENSORBOARD = "tb"
+EVALUATION = "eval.json"
+PARETO_REPORT = "pareto"
 LOCK = ".lock"
-RUN_FILES = (CONFIG, EPISODES, PARETO, CHECKPOINTS, POLICIES, TENSORBOARD, "eval.json")
+RUN_FILES = (CONFIG, EPISODES, PARETO, CHECKPOINTS, POLICIES, TENSORBOARD, EVALUATION, PARETO_REPORT)
+# What evaluating a run writes into it: no run files by themselves (--force still clears them).
+EVALUATION_FILES = (EVALUATION, PARETO_REPORT)
 
 
 class RunLockedError(ConfigError):
@@ -175,7 +181,7 @@ def plan_run(run_dir: str | Path, cfg: RunConfig, *, resume: bool = False, force
     if not has_config:
         if resume:
             raise ConfigError(f"{run_dir} has no config.yaml to resume (no run there); start one without --resume")
-        found = [n for n in _existing_files(run_dir) if n != "eval.json"]
+        found = [n for n in _existing_files(run_dir) if n not in EVALUATION_FILES]
         if found:
             raise ConfigError(f"{run_dir} holds run files ({', '.join(found)}) but no config.yaml; "
                               "use --force to replace them")
