@@ -541,3 +541,23 @@ def test_local_workers_share_the_grids_compilation_cache(monkeypatch, tmp_path):
     assert Path(str(launched.value)) == (tmp_path / "jax-cache").resolve()
     monkeypatch.setenv(backends.CACHE_VARIABLE, str(tmp_path / "elsewhere"))  # one the user named wins
     assert backends.cache_env(tmp_path) == {backends.CACHE_VARIABLE: str(tmp_path / "elsewhere")}
+
+
+def test_ray_workers_share_the_grids_compilation_cache(monkeypatch, tmp_path):
+    ray = pytest.importorskip("ray")
+    from morlnav.experiment import backends
+
+    class Submitted(Exception):
+        pass
+
+    class Task:
+        def options(self, **kwargs):
+            raise Submitted(kwargs["runtime_env"]["env_vars"])
+
+    monkeypatch.setattr(ray, "remote", lambda function: Task())
+    monkeypatch.delenv(backends.CACHE_VARIABLE, raising=False)
+    with pytest.raises(Submitted) as submitted:
+        backends.RayBackend(cpus_per_cell=2).run(tmp_path, ["cell"], retries=0, replace=False, monitor=None,
+                                                 interrupted=lambda: 0)
+    env = submitted.value.args[0]
+    assert Path(env[backends.CACHE_VARIABLE]) == (tmp_path / "jax-cache").resolve() and env["OMP_NUM_THREADS"] == "2"

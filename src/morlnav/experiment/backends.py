@@ -289,7 +289,7 @@ class RayBackend:
         threads = max(1, int(self.cpus))
         task = ray.remote(_ray_train).options(
             num_cpus=self.cpus, num_gpus=self.gpus, max_retries=retries, retry_exceptions=False,
-            runtime_env={"env_vars": thread_env(threads)})
+            runtime_env={"env_vars": {**thread_env(threads), **cache_env(out)}})  # a shared folder, as `out`
         refs = {task.remote(str(out.resolve()), c.name, replace): c for c in cells}
         for c in cells:
             monitor.event(c.name, "submitted")
