@@ -1,7 +1,9 @@
 """Test-wide settings: headless rendering (no display on CI machines), and one XLA
 compilation cache for the whole session and the processes it starts (the CLI, a grid's
 workers, a study's trials): the tests train the same tiny configurations many times, each
-process compiling the same programs again otherwise."""
+process compiling the same programs again otherwise. Under pytest-xdist the controller
+sets it before its workers start, so they share it (`-n auto --dist loadfile`: a file's
+tests stay in one worker, with its module fixtures, its Ray and its ROS graph)."""
 
 import atexit
 import os
