@@ -13,6 +13,10 @@ import tempfile
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The CLI's tables as a pipe gets them (200 wide): not wrapped at a terminal's width, nor at
+# the 80 columns pytest-xdist gives its workers.
+for variable in ("COLUMNS", "LINES"):
+    os.environ.pop(variable, None)
 if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # set before JAX is imported, inherited by subprocesses
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="morlnav-tests-jax-cache-")
     atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
