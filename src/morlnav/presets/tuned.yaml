@@ -56,6 +56,10 @@ envelope-dqn:
     # 2, not 4: the envelope's max over fewer preferences; 5 seeds x 4000 episodes on B gave
     # hypervolume 0.64 against 0.29 and 84% balanced success against 21% (BENCHMARKS.md).
     relabel_weights: 2
+    # 1e-4, not DQN's 3e-4: with the larger step the critic loss climbed once the homotopy
+    # reached the scalarised target and training success fell (A: 37-64% at 4000 episodes);
+    # 5 seeds x 4000 episodes, hypervolume 0.64 against 0.60 (A), 0.70 against 0.64 (B).
+    lr: 0.0001
     homotopy_steps: 100000
   train:
     pareto_every: 100

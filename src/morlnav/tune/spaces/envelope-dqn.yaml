@@ -1,5 +1,5 @@
 # Envelope MO-DQN's search space for `morlnav tune --algo envelope-dqn`.
-agent.lr: {low: 1.0e-4, high: 1.0e-3, log: true}
+agent.lr: {low: 3.0e-5, high: 1.0e-3, log: true}  # tuned: 1e-4
 agent.eps_decay: {choices: [0.9995, 0.9998, 0.9999]}
 agent.target_update_every: {choices: [250, 500, 1000, 2000]}
 agent.relabel_weights: {choices: [1, 2, 4]}
