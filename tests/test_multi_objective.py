@@ -436,7 +436,7 @@ def test_cli_eval_weights_and_grid(mo_run, so_run, tmp_path):
     assert_one_line_error(cli.invoke(app, ["eval", str(so_dir), "--weights-grid", "2"]), "single-objective")
 
 
-def test_cli_compare_and_pareto(mo_run, so_run, tmp_path):
+def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
     (_, mo_dir), (_, so_dir) = mo_run, so_run
     res = cli.invoke(app, ["compare", str(so_dir), str(mo_dir), "--episodes", "3",
                            "--json", str(tmp_path / "c.json"), "--csv", str(tmp_path / "c.csv")])
@@ -469,12 +469,14 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path):
     # other), and replacing the run clears it with the run's other files.
     copy = tmp_path / "copy"
     shutil.copytree(mo_dir, copy)
+    (tmp_path / "cwd").mkdir()
+    monkeypatch.chdir(tmp_path / "cwd")  # where the old default, ./pareto, would have gone
     res = cli.invoke(app, ["pareto", str(copy), "--grid", "1", "--sweep", "3", "--episodes", "2"])
     assert res.exit_code == 0, res.output
     beside = json.loads((copy / "pareto" / "pareto.json").read_text())["front"]
     assert beside.pop("run")["dir"] == str(copy)
     assert beside == {k: v for k, v in report["front"].items() if k != "run"}  # the same evaluation
-    assert not (tmp_path / "pareto" / "copy").exists()
+    assert list((tmp_path / "cwd").iterdir()) == []
     rundir.clear_run(copy)
     assert sorted(p.name for p in copy.iterdir()) == []
     # plot on a multi-objective run: the usual figures plus the hypervolume over training.

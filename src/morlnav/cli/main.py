@@ -393,9 +393,7 @@ def pareto(
 ) -> None:
     """The front with single-objective agents on it, the safety sweep, the hypervolume over training."""
     from morlnav import api
-    from morlnav.runs.rundir import PARETO_REPORT
 
-    out = run_dir / PARETO_REPORT if out is None else out  # beside its run: two runs' reports never collide
     paths = api.pareto_report(run_dir, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
                               console=_console())
     for p in paths:

@@ -21,7 +21,7 @@ from morlnav.files import write_json
 from morlnav.report.pareto_figures import front_figure, hypervolume_figure, sweep_figure
 from morlnav.runs import read_config
 from morlnav.runs.config import ConfigError, check_suite_size
-from morlnav.runs.rundir import run_names
+from morlnav.runs.rundir import PARETO_REPORT, run_names
 from morlnav.sim.rewards import OBJECTIVES
 
 
@@ -53,13 +53,15 @@ def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
     return lines
 
 
-def pareto_report(run_dir, against, out_dir, *, grid: int = 3, sweep: int = 6, episodes: int = 50,
+def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int = 6, episodes: int = 50,
                   console=None) -> list[Path]:
     """Writes ``pareto.json`` (front, sweep, single-objective points and their dominance
     margins, the paper's claims: :func:`~morlnav.evaluate.claims.front_claims`),
     ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run logged
-    one) and their CSVs into ``out_dir``; returns the paths. The front, the sweep and the
-    named preferences are one compiled evaluation (:func:`claim_weights`)."""
+    one) and their CSVs into ``out_dir`` (by default ``run_dir/pareto``, beside its run: two
+    runs' reports never collide); returns the paths. The front, the sweep and the named
+    preferences are one compiled evaluation (:func:`claim_weights`)."""
+    out_dir = Path(run_dir) / PARETO_REPORT if out_dir is None else out_dir
     check_request(run_dir, against, out_dir, grid, sweep, episodes)
     out = Path(out_dir)
     evaluated = evaluate_front_run(run_dir, claim_weights(grid, sweep), episodes=episodes)
