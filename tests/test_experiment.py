@@ -28,6 +28,7 @@ from morlnav.evaluate.statistics import iqm_ci
 from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
 from morlnav.experiment.cells import read_progress
 from morlnav.report.experiment_report import claims_verdict
+from morlnav.runs import rundir
 from morlnav.runs.config import ConfigError
 
 runner = CliRunner()
@@ -458,6 +459,19 @@ def test_report_transfer_column(report, tmp_path):
     # without --transfer, no column
     write_report(out, tmp_path / "plain", episodes=2)
     assert "success in MuJoCo" not in (tmp_path / "plain" / "report.md").read_text()
+    # The report's caches are evaluations of the run: without the run they do not count as one
+    # (a new run may start there), and replacing the run (--force) deletes them with it.
+    caches = ("eval.json", "eval_preferences.json", "front.json", "transfer.json")
+    cell = out / "mo-td3_empty_tuned"
+    only_caches, copy = tmp_path / "caches", tmp_path / "cell"
+    only_caches.mkdir()
+    for name in caches:
+        shutil.copy(cell / name, only_caches / name)
+    cfg = rundir.read_config(cell)
+    assert rundir.plan_run(only_caches, cfg).mode == "new"
+    shutil.copytree(cell, copy)
+    rundir.clear_run(copy)
+    assert [name for name in caches if (copy / name).exists()] == []
 
 
 def test_findings_against_hand_made_curves():

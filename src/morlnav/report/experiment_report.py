@@ -63,7 +63,7 @@ from morlnav.report.figures import (
 )
 from morlnav.report.pareto_figures import front_figure
 from morlnav.runs.config import ConfigError
-from morlnav.runs.rundir import EVALUATION
+from morlnav.runs.rundir import EVALUATION, FRONT, PREFERENCE_EVALUATION, TRANSFER
 from morlnav.sim.rewards import OBJECTIVES
 
 WINDOW = 100  # episodes per point, as the paper's curves
@@ -107,15 +107,15 @@ class _CellResults:
             from morlnav.evaluate.transfer import evaluate_transfer_run
 
             weights = NAMED_PREFERENCES["balanced"] if self.cfg.multi_objective else None
-            self.transfer = cached(run_dir, record, "transfer.json", {**key, "robot": "burger"},
+            self.transfer = cached(run_dir, record, TRANSFER, {**key, "robot": "burger"},
                                    lambda: evaluate_transfer_run(run_dir, episodes, weights=weights))
         self.preferences, self.front = {}, None
         if self.cfg.multi_objective:
             others = [p for p in COMPARE_PREFERENCES if p != "balanced"]
-            prefs = cached(run_dir, record, "eval_preferences.json", key, lambda: {
+            prefs = cached(run_dir, record, PREFERENCE_EVALUATION, key, lambda: {
                 p: evaluate_run(run_dir, episodes, weights=NAMED_PREFERENCES[p]) for p in others})
             self.preferences = {"balanced": self.eval, **{p: prefs[p] for p in others}}
-            self.front = cached(run_dir, record, "front.json", {**key, "claims": [CLAIM_GRID, CLAIM_SWEEP]},
+            self.front = cached(run_dir, record, FRONT, {**key, "claims": [CLAIM_GRID, CLAIM_SWEEP]},
                                 lambda: evaluate_front_run(run_dir, claim_weights(), episodes=episodes))
 
     @property

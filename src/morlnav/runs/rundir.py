@@ -44,10 +44,15 @@ POLICIES = "policies"
 TENSORBOARD = "tb"
 EVALUATION = "eval.json"
 PARETO_REPORT = "pareto"
+# The experiment report's caches beside eval.json: a multi-objective cell's named preferences
+# and front, and any cell's suite in MuJoCo.
+PREFERENCE_EVALUATION = "eval_preferences.json"
+FRONT = "front.json"
+TRANSFER = "transfer.json"
 LOCK = ".lock"
-RUN_FILES = (CONFIG, EPISODES, PARETO, CHECKPOINTS, POLICIES, TENSORBOARD, EVALUATION, PARETO_REPORT)
 # What evaluating a run writes into it: no run files by themselves (--force still clears them).
-EVALUATION_FILES = (EVALUATION, PARETO_REPORT)
+EVALUATION_FILES = (EVALUATION, PARETO_REPORT, PREFERENCE_EVALUATION, FRONT, TRANSFER)
+RUN_FILES = (CONFIG, EPISODES, PARETO, CHECKPOINTS, POLICIES, TENSORBOARD, *EVALUATION_FILES)
 
 
 class RunLockedError(ConfigError):
