@@ -3,7 +3,8 @@ compilation cache for the whole session and the processes it starts (the CLI, a 
 workers, a study's trials): the tests train the same tiny configurations many times, each
 process compiling the same programs again otherwise. Under pytest-xdist the controller
 sets it before its workers start, so they share it (`-n auto --dist loadfile`: a file's
-tests stay in one worker, with its module fixtures, its Ray and its ROS graph)."""
+tests stay in one worker, with its module fixtures, its Ray and its ROS graph; the files that
+read the session's tiny runs stay in one worker together, which trains them once)."""
 
 import atexit
 import os
@@ -42,3 +43,33 @@ def tiny_runs(tmp_path_factory):
         cfg = api.build_config(algo, "B", episodes=4, seeds=[0, 1], settings=TINY)
         runs[algo] = (cfg, api.train(cfg, root / algo, progress=False))
     return runs
+
+
+
+# The files that read ``tiny_runs``. Under ``--dist loadfile`` they form one scheduling unit, so
+# that one worker trains the runs (the scheduler sees node ids only, so the list is written
+# out; collection checks it). pytest-xdist's own ``--dist loadgroup`` would do it with marks,
+# but 3.8 cannot group under pytest 9 (it renames ``item._nodeid``, which pytest 9 no longer reads).
+TINY_RUN_FILES = {"test_export.py", "test_mujoco_env.py", "test_ros.py", "test_runs.py", "test_sim_to_real.py"}
+
+
+@pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist, absent from a serial run without it
+def pytest_xdist_make_scheduler(config, log):
+    if config.getvalue("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadFileScheduling
+
+    class TinyRunsTogether(LoadFileScheduling):
+        def _split_scope(self, nodeid):
+            file = super()._split_scope(nodeid)
+            return "tiny_runs" if file.rsplit("/", 1)[-1] in TINY_RUN_FILES else file
+
+    return TinyRunsTogether(config, log)
+
+
+def pytest_collection_modifyitems(config, items):
+    unlisted = sorted({item.path.name for item in items if "tiny_runs" in getattr(item, "fixturenames", ())}
+                      - TINY_RUN_FILES)
+    if unlisted:
+        raise pytest.UsageError(f"tiny_runs is read by {', '.join(unlisted)}, not in TINY_RUN_FILES: "
+                               "add it there (tests/conftest.py)")
