@@ -18,6 +18,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # the 80 columns pytest-xdist gives its workers.
 for variable in ("COLUMNS", "LINES"):
     os.environ.pop(variable, None)
+# The tests compile far more than they compute (tiny networks, a few hundred steps): XLA
+# without most of its optimisations compiles about twice as fast, and the suite takes about
+# half the CPU (docs/BENCHMARKS.md). Set before JAX is imported, inherited by subprocesses;
+# tests marked `xla_optimized` compile as a user's run does (the fixture below).
+os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
 if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # set before JAX is imported, inherited by subprocesses
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="morlnav-tests-jax-cache-")
     atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
@@ -28,6 +33,30 @@ TINY_ALGOS = ("dqn", "ddpg", "td3", "mo-td3", "mo-ddpg", "envelope-dqn")
 TINY = {"agent.hidden": [8, 8], "agent.buffer_size": 200, "agent.batch_size": 8, "agent.warmup_steps": 30,
         "env.timeout": 3.0, "train.tensorboard": False, "train.checkpoint_every": 2, "train.chunk_steps": 32,
         "train.pareto_every": 0}
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "xla_optimized: compile with all of XLA's optimisations, as users' runs do "
+                            "(bit-for-bit fixtures recorded from optimised programs; tests that compute more "
+                            "than they compile)")
+
+
+@pytest.fixture(autouse=True)
+def _xla_optimizations(request, monkeypatch):
+    if request.node.get_closest_marker("xla_optimized") is None:
+        yield
+        return
+    import jax
+
+    before = jax.config.read("jax_disable_most_optimizations")
+    monkeypatch.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", "0")  # for the processes the test starts
+    jax.config.update("jax_disable_most_optimizations", False)
+    jax.clear_caches()  # the setting is not in jit's key: drop programs compiled without it
+    try:
+        yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", before)
+        jax.clear_caches()
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,7 @@ import csv
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from morlnav.api import train
 from morlnav.evaluate.run import evaluate_run
@@ -30,6 +31,7 @@ def _random_policy(weight, obs):
     return jax.random.uniform(jax.random.fold_in(jax.random.PRNGKey(0), bits), (2,), minval=-1.0, maxval=1.0)
 
 
+@pytest.mark.xla_optimized  # thousands of updates: unoptimised programs would cost it 1.5x
 def test_tiny_dqn_beats_random_on_empty(tmp_path):
     cfg = build_config("dqn", "empty", preset="tuned", episodes=250, seeds=[0, 1], settings=SETTINGS)
     train(cfg, tmp_path / "run", progress=False)

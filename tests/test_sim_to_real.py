@@ -49,6 +49,7 @@ def scripted(params, steps=60, seed=7):
     return poses, [np.asarray(o) for o in observations], states
 
 
+@pytest.mark.xla_optimized  # the fixture was recorded from optimised programs: the last bits depend on it
 @pytest.mark.parametrize("stage", ["B", "A"])
 def test_defaults_reproduce_the_world_before_the_options_bit_for_bit(stage):
     recorded = json.loads(FIXTURE.read_text())[stage]
