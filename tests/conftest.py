@@ -74,7 +74,6 @@ def tiny_runs(tmp_path_factory):
     return runs
 
 
-
 # The files that read ``tiny_runs``. Under ``--dist loadfile`` they form one scheduling unit, so
 # that one worker trains the runs (the scheduler sees node ids only, so the list is written
 # out; collection checks it). pytest-xdist's own ``--dist loadgroup`` would do it with marks,
