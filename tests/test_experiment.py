@@ -296,15 +296,17 @@ def test_ctrl_c_stops_at_the_segment_and_keeps_every_episode(tmp_path):
 
 
 def test_a_stop_file_stops_the_grid_and_says_so(tmp_path):
-    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 16, "--workers", "1")
+    proc, spec, out, run_dir = _grid_in_the_background(tmp_path, "td3", 16, "--workers", "1", others=["dqn"])
     (out / ".stop").touch()  # what a first Ctrl-C does, asked from outside (another shell, a scheduler)
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 130, stderr
     assert "td3_empty_tuned: stopped" in stdout
-    assert "0 cells done" in stdout and "1 stopped (their completed segments kept" in stdout
+    # The queued cell is not launched only to see the file and stop (as after a first Ctrl-C).
+    assert "dqn_empty_tuned: started" not in stdout and not (out / "dqn_empty_tuned").exists()
+    assert "0 cells done" in stdout and "2 stopped (their completed segments kept" in stdout
     assert 2 <= read_progress(run_dir)["episodes"] < 16 and not (out / ".stop").exists()
     again = cli("experiment", spec, "--out", out)
-    assert again.returncode == 0 and "1 cells done (1 trained now" in again.stdout, again.stderr
+    assert again.returncode == 0 and "2 cells done (2 trained now" in again.stdout, again.stderr
 
 
 def test_ray_backend_gives_the_episodes_of_train(tmp_path, direct):

@@ -35,7 +35,9 @@ class _Interrupts:
         self.out, self.monitor, self.count = out, monitor, 0
 
     def __call__(self) -> int:
-        return self.count
+        """How hard the grid is asked to stop: the SIGINTs, and a stop file made from outside
+        (another shell, a scheduler) counts as the first, so that no queued cell starts."""
+        return max(self.count, int((self.out / STOP).exists()))
 
     def handle(self, signum, frame) -> None:
         self.count += 1
