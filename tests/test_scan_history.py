@@ -135,13 +135,103 @@ def test_with_a_stride_the_runtime_takes_the_scan_of_stride_ticks_before(tmp_pat
     assert omegas == pytest.approx(want, abs=1e-6)
 
 
+# ----------------------------------------------------------------------------- scan_motion "changes"
+
+
+def _wall_scan(pos, heading, wall_x=2.0):
+    """The normalised 40 beams of a robot at ``pos``, ``heading`` before the one wall x =
+    ``wall_x`` (infinite; nothing else within range): r = (wall_x - x) / cos(beam angle)."""
+    ang = np.arange(40) * STEP40 + heading
+    with np.errstate(divide="ignore"):
+        r = np.where(np.cos(ang) > 1e-9, (wall_x - pos[0]) / np.cos(ang), np.inf)
+    return np.minimum(r / 3.5, 1.0)
+
+
+@pytest.mark.parametrize("seen_from", ["simulator", "runtime"])
+def test_a_past_scan_seen_from_a_new_pose_is_the_scan_read_there(seen_from):
+    then, now = (0.0, 0.0, 0.0), (0.5, 0.1, 0.3)
+    past, here = _wall_scan(then[:2], then[2]), _wall_scan(now[:2], now[2])
+    if seen_from == "simulator":
+        params = make_params("empty")
+        seen, known = core.seen_from(params, jnp.asarray(past, jnp.float32), jnp.asarray(then, jnp.float32),
+                                     jnp.asarray(now, jnp.float32))
+        seen, known, atol = np.asarray(seen), np.asarray(known), 2e-6
+    else:
+        seen, known = rt.seen_from(past, then, now, 3.5, 0.25)
+        atol = 1e-12
+    # Past beam ends within range lie on the wall between y = -3.28 and 3.28 (beams -69..69
+    # degrees, neighbours at most 0.25 m apart in range: beams -54..54); seen from x = 0.5
+    # along beam angle b + 0.3: beams whose ray meets the wall inside the joined segments.
+    ray = np.arange(40) * STEP40 + 0.3
+    hits_y = 0.1 + np.where(np.cos(ray) > 0, 1.5 * np.tan(ray), np.nan)
+    joined_r = past * 3.5
+    ok = (past < 1) & (np.roll(past, -1) < 1) & (np.abs(joined_r - np.roll(joined_r, -1)) <= 0.25)
+    ends_y = np.arange(40) * 0 + joined_r * np.sin(np.arange(40) * STEP40)
+    span = (ends_y[ok].min(), np.roll(ends_y, -1)[ok].max())
+    inside = np.isfinite(hits_y) & (hits_y > span[0] + 1e-9) & (hits_y < span[1] - 1e-9)
+    assert inside.sum() >= 9 and known[0]
+    np.testing.assert_array_equal(known, inside)
+    np.testing.assert_allclose(seen[known], here[known], atol=atol)  # a wall that stands still: no change
+    assert np.all(seen[~known] == 0.0)
+
+
+def test_changes_show_what_moved_and_nothing_else():
+    params = make_params("empty", scan_history=2, scan_stride=1, scan_motion="changes")
+    then, now = (0.0, 0.0, 0.0), (0.5, 0.1, 0.3)
+    past, here = _wall_scan(then[:2], then[2]), _wall_scan(now[:2], now[2])
+    moved = here.copy()
+    moved[0] -= 0.1 / 3.5  # something 10 cm nearer along beam 0 now, 35 cm nearer along beam 1
+    moved[1] -= 0.35 / 3.5
+    for changes in (
+            np.asarray(core.scan_changes(params, jnp.asarray(moved, jnp.float32), jnp.asarray(past, jnp.float32),
+                                         jnp.asarray(then, jnp.float32), jnp.asarray(now, jnp.float32))),
+            rt.scan_changes({"range_max": 3.5, "change_range": 0.2, "surface_gap": 0.25}, moved, past, then, now)):
+        assert changes[0] == pytest.approx(-0.5, abs=1e-4)  # -0.1 m / 0.2 m
+        assert changes[1] == -1.0  # clipped
+        np.testing.assert_allclose(changes[2:], 0.0, atol=1e-4)
+
+
+def test_the_changes_are_of_the_scan_and_pose_stride_steps_before():
+    stride = 3
+    one = _rollout(make_params("B"), 9)
+    params = make_params("B", scan_history=2, scan_stride=stride, scan_motion="changes")
+    obs, state = core.reset(jax.random.PRNGKey(3), params)
+    seen = [(np.asarray(obs), np.array([*state.pos, state.heading], np.float32))]
+    for t in range(9):
+        obs, state, *_ = core.step(jax.random.PRNGKey(100 + t), state, jnp.asarray((0.6, 0.4)), params)
+        seen.append((np.asarray(obs), np.array([*state.pos, state.heading], np.float32)))
+    for t, (obs, pose) in enumerate(seen):
+        assert obs.shape == (84,)
+        np.testing.assert_array_equal(obs[:44], one[t])  # the usual 44 values, bit for bit
+        before, then = seen[max(t - stride, 0)]
+        want = core.scan_changes(params, obs[:40], before[:40], then, pose)
+        np.testing.assert_allclose(obs[44:], np.asarray(want), atol=1e-6)
+    np.testing.assert_allclose(seen[0][0][44:], 0.0, atol=1e-5)  # the first observation's past is its own
+    assert np.abs(seen[-1][0][44:]).max() > 0.0
+    space = NavEnv("B", scan_history=2, scan_motion="changes").observation_space
+    assert space.low[44:].tolist() == [-1.0] * 40 and space.high[44:].tolist() == [1.0] * 40
+
+
+def test_bad_scan_motion_is_refused_naming_it():
+    with pytest.raises(ValueError, match="scan_motion must be one of scans, changes; got 'diff'"):
+        make_params("B", scan_history=2, scan_motion="diff")
+    with pytest.raises(ValueError, match="scan_motion 'changes' needs scan_history >= 2"):
+        make_params("B", scan_motion="changes")
+    with pytest.raises(ConfigError, match="env.scan_motion"):
+        api.build_config("td3", "B", settings={"env.scan_history": 2, "env.scan_motion": "diff"})
+
+
+# td3 learns from the changes, mo-td3 from the scans: each exported and driven by the runtime.
+HISTORY_RUNS = {"td3": {"env.scan_motion": "changes"}, "mo-td3": {}}
+
+
 @pytest.fixture(scope="module")
 def history_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("history")
     runs = {}
-    for algo in ("td3", "mo-td3"):
+    for algo, extra in HISTORY_RUNS.items():
         cfg = api.build_config(algo, "B", episodes=4, seeds=[0, 1],
-                               settings={**TINY, "env.scan_history": 3, "env.scan_stride": 2})
+                               settings={**TINY, "env.scan_history": 3, "env.scan_stride": 2, **extra})
         runs[algo] = api.train(cfg, root / algo, progress=False)
     return runs
 
@@ -156,6 +246,8 @@ def test_a_run_with_scan_history_trains_and_the_exported_runtime_drives_as_in_pr
     out = export_policy(run, tmp_path / "export")
     meta = json.loads((out / "policy.json").read_text())["observation"]
     assert (meta["size"], meta["scan_history"], meta["scan_stride"], len(meta["layout"])) == (124, 3, 2, 7)
+    motion = HISTORY_RUNS[algo].get("env.scan_motion", "scans")
+    assert meta["scan_motion"] == motion and ("change_range" in meta) == (motion == "changes")
     policy = rt.load(str(out))
     world = SuiteWorld(env_params(cfg), 3)
     want = play_suite(world, policy.act, 3)  # the simulator's observations

@@ -26,6 +26,7 @@ from morlnav.runs.checkpoint import CheckpointError
 from morlnav.runs.config import ConfigError
 from morlnav.settings import as_dict
 from morlnav.sim.core import DISCRETE_ACTIONS, REST_ACTION
+from morlnav.sim.params import CHANGE_RANGE, SURFACE_GAP
 from morlnav.sim.rewards import OBJECTIVES
 
 FORMAT = 1
@@ -44,6 +45,16 @@ def _layers(net) -> list[dict]:
         raise ExportError("the policy network is not a plain MLP (a list of dense layers); this algorithm "
                           "cannot be exported yet")
     return [{"w": np.asarray(x["w"], np.float32), "b": np.asarray(x["b"], np.float32)} for x in net]
+
+
+def _motion_fields(params) -> dict:
+    """What the past scans of a history show, and the constants the runtime needs to compute
+    the ``"changes"`` (its file imports nothing of morlnav)."""
+    if params.scan_history < 2:
+        return {}
+    if params.scan_motion == "scans":
+        return {"scan_motion": "scans"}
+    return {"scan_motion": params.scan_motion, "change_range": CHANGE_RANGE, "surface_gap": SURFACE_GAP}
 
 
 def policy_description(cfg, agent, layers, seed_index: int, preference) -> dict:
@@ -75,6 +86,7 @@ def policy_description(cfg, agent, layers, seed_index: int, preference) -> dict:
                     "layers": [{"w": f"layer{i}_w", "b": f"layer{i}_b"} for i in range(len(layers))]},
         "observation": {
             "size": params.observation_size, "scan_history": params.scan_history, "scan_stride": params.scan_stride,
+            **_motion_fields(params),
             "beams": params.n_beams,
             "beam_angles": "beam k at k * 360 / beams degrees, beam 0 straight ahead, counter-clockwise",
             "range_min": params.lidar_min, "range_max": params.lidar_max,
@@ -82,8 +94,11 @@ def policy_description(cfg, agent, layers, seed_index: int, preference) -> dict:
             "layout": [f"beams[0..{params.n_beams - 1}] / range_max (clipped to [range_min, range_max] first)",
                        "min(goal distance / goal_distance_norm, 1)", "goal angle in the robot frame / pi",
                        "previous normalised action a0", "previous normalised action a1"]
-            + [f"beams[0..{params.n_beams - 1}] / range_max of the observation {i * params.scan_stride} control "
-               "step(s) before (before a start or a standstill: the first observation's own)"
+            + [(f"beams[0..{params.n_beams - 1}] / range_max of the observation {i * params.scan_stride} control "
+                "step(s) before" if params.scan_motion == "scans" else
+                f"beams[0..{params.n_beams - 1}]: each beam's change since the observation {i * params.scan_stride} "
+                "control step(s) before, that scan seen from today's pose (odometry), / change_range, in [-1, 1]")
+               + " (before a start or a standstill: the first observation's own)"
                for i in range(1, params.scan_history)],
             "rest_action": list(REST_ACTION)},
         "actions": actions,

@@ -11,7 +11,8 @@ Python >= 3.8 with NumPy >= 1.17 (a TurtleBot3's Ubuntu 22.04 / ROS 2 Humble: Py
 - :func:`convert_scan` maps any LaserScan (any beam count, any ``angle_min``) to the
   policy's 40 beams, by angle.
 - :func:`observation` builds the 44 values from beams, pose, goal and the previous action
-  (and, for a policy trained with ``scan_history > 1``, the scans of the previous ticks).
+  (and, for a policy trained with ``scan_history > 1``, the scans of the previous ticks, or
+  with ``scan_motion`` "changes" each beam's change since then, :func:`scan_changes`).
 - :class:`Supervisor` decides when the robot must stand still; :class:`Controller` puts
   it all together for a node: messages in, one command per control tick out.
 """
@@ -29,6 +30,7 @@ FORMAT = 1
 POLICY_JSON = "policy.json"
 POLICY_NPZ = "policy.npz"
 REST_ACTION = (-1.0, 0.0)  # the normalised action of a robot at rest (v = 0, omega = 0)
+SCAN_MOTIONS = ("scans", "changes")  # what the past scans of a history show (policy.json observation.scan_motion)
 
 # Outcomes a controller reports at an episode's end.
 SUCCESS, TIMEOUT, BLOCKED = "success", "timeout", "blocked"
@@ -163,6 +165,15 @@ def load(folder: str) -> Policy:
         value = meta["observation"].get(name, 1)
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise PolicyFormatError(f"{POLICY_JSON}: observation.{name} must be an integer >= 1; got {value!r}")
+    motion = meta["observation"].get("scan_motion", "scans")
+    if motion not in SCAN_MOTIONS:
+        raise PolicyFormatError(f"{POLICY_JSON}: observation.scan_motion must be one of {', '.join(SCAN_MOTIONS)}; "
+                                f"got {motion!r}")
+    if motion == "changes":
+        for name in ("change_range", "surface_gap"):
+            value = _field(meta, f"observation.{name}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise PolicyFormatError(f"{POLICY_JSON}: observation.{name} must be a number > 0; got {value!r}")
     if obs_size != beams * history + 4:
         raise PolicyFormatError(f"{POLICY_JSON}: observation.size {obs_size} is not beams x scan_history + 4 "
                                 f"= {beams * history + 4}")
@@ -267,6 +278,49 @@ def scan_history(meta_obs: dict) -> tuple[int, int]:
     return int(meta_obs.get("scan_history", 1)), int(meta_obs.get("scan_stride", 1))
 
 
+def seen_from(scan, then, now, range_max: float, surface_gap: float):
+    """The normalised past ``scan`` (read from pose ``then`` = (x, y, yaw)) seen along the
+    beams from pose ``now``: ``(ranges, known)``, as the simulator computes it.
+
+    Neighbouring beam ends whose ranges differ by at most ``surface_gap`` (m) are one
+    surface; each beam takes the nearest such segment it crosses, and is not known where
+    it crosses none."""
+    scan = np.asarray(scan, np.float64)
+    n = scan.shape[0]
+    r, hit = scan * range_max, scan < 1.0
+    base = np.arange(n) * (2.0 * math.pi / n)
+    ang = base + then[2]
+    ends = np.asarray(then[:2], np.float64) + r[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    c, s = math.cos(now[2]), math.sin(now[2])
+    d = ends - np.asarray(now[:2], np.float64)
+    a = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=-1)  # the robot frame now
+    e = np.roll(a, -1, axis=0) - a  # segment i joins beam ends i and i + 1
+    joined = hit & np.roll(hit, -1) & (np.abs(r - np.roll(r, -1)) <= surface_gap)
+    u = np.stack([np.cos(base), np.sin(base)], axis=-1)
+
+    def cross(p, q):
+        return p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]
+
+    denom = cross(u[:, None], e[None])  # ray t u meets segment a + f e where t u - f e = a
+    ok = np.abs(denom) > 1e-9
+    safe = np.where(ok, denom, 1.0)
+    t = cross(a[None], e[None]) / safe
+    f = cross(a[None], u[:, None]) / safe
+    t = np.where(joined[None] & ok & (f >= -1e-6) & (f <= 1.0 + 1e-6) & (t > 0.0), t, np.inf).min(axis=1)
+    known = np.isfinite(t)
+    return np.where(known, np.clip(t / range_max, 0.0, 1.0), 0.0), known
+
+
+def scan_changes(meta_obs: dict, scan, past, then, now) -> np.ndarray:
+    """Each beam's change since the normalised ``past`` scan (read from pose ``then``), seen
+    from pose ``now``: ``(scan - seen) * range_max / change_range`` clipped to [-1, 1], 0
+    where not known (:func:`seen_from`; ``meta_obs``: policy.json's ``observation``)."""
+    seen, known = seen_from(past, then, now, meta_obs["range_max"], meta_obs["surface_gap"])
+    change = np.clip((np.asarray(scan, np.float64) - seen) * (meta_obs["range_max"] / meta_obs["change_range"]),
+                     -1.0, 1.0)
+    return np.where(known, change, 0.0)
+
+
 def normalised_scan(meta_obs: dict, beams) -> np.ndarray:
     """The beams as the policy sees them: ``beams / range_max``, clipped to [0, 1]."""
     return np.clip(np.asarray(beams, np.float64) / meta_obs["range_max"], 0.0, 1.0)
@@ -277,8 +331,8 @@ def observation(meta_obs: dict, beams, goal_distance: float, goal_angle: float, 
     """The policy's values: beams / range_max, goal distance / its norm (clipped to 1),
     goal angle / pi, the previous normalised action (44 values), then ``past``: the
     normalised scans (:func:`normalised_scan`) of the observations ``s, 2s, ...`` ticks
-    before (``scan_history - 1`` of them, ``s = scan_stride``), newest first
-    (``meta_obs``: policy.json's ``observation``)."""
+    before (``scan_history - 1`` of them, ``s = scan_stride``), newest first, or their
+    :func:`scan_changes` (``meta_obs``: policy.json's ``observation``)."""
     scan = normalised_scan(meta_obs, beams)
     d = min(max(goal_distance / meta_obs["goal_distance_norm"], 0.0), 1.0)
     return np.concatenate([scan, [d, goal_angle / np.pi], np.asarray(prev_action, np.float64),
@@ -402,7 +456,7 @@ class Controller:
         self.odom_time = None
         self.prev_action = REST_ACTION
         # The normalised scans of the (scan_history - 1) * scan_stride ticks before this one,
-        # newest first (scan_history > 1);
+        # newest first, each with the pose it was read from (scan_history > 1);
         # None after a standstill or a new goal: the next observation starts its history, as
         # an episode's first observation does in training (its past is its own scan).
         self.past = None
@@ -463,10 +517,14 @@ class Controller:
         past = ()
         k, stride = scan_history(meta_obs)
         if k > 1:
-            scan = normalised_scan(meta_obs, self.scan.beams)
-            held = self.past if self.past is not None else [scan] * ((k - 1) * stride)
-            past = held[stride - 1::stride]  # the scans of stride, 2 stride, ... ticks before
-            self.past = [scan, *held][:(k - 1) * stride]
+            entry = (normalised_scan(meta_obs, self.scan.beams), self.pose)
+            held = self.past if self.past is not None else [entry] * ((k - 1) * stride)
+            picked = held[stride - 1::stride]  # the scans of stride, 2 stride, ... ticks before
+            if meta_obs.get("scan_motion", "scans") == "changes":
+                past = [scan_changes(meta_obs, entry[0], p, then, self.pose) for p, then in picked]
+            else:
+                past = [p for p, _ in picked]
+            self.past = [entry, *held][:(k - 1) * stride]
         obs = observation(meta_obs, self.scan.beams, distance, angle, self.prev_action, past)
         a = np.clip(self.policy.act(obs, self.preference), -1.0, 1.0)
         v, omega = self.supervisor.clamp(*self.policy.velocity(a))

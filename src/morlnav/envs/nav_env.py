@@ -41,11 +41,14 @@ N_DISCRETE = core.N_DISCRETE
 DISCRETE_ACTIONS = core.DISCRETE_ACTIONS
 
 
-def observation_space(scan_history: int = 1) -> gym.spaces.Box:
+def observation_space(scan_history: int = 1, scan_motion: str = "scans") -> gym.spaces.Box:
     """44 float32 values: 40 beams and the goal distance in [0, 1], the goal angle and the
     previous action in [-1, 1]; with ``scan_history = k > 1`` the 40 beams of each of the
-    previous ``k - 1`` observations follow, in [0, 1]."""
-    low = np.concatenate([np.zeros(41), -np.ones(3), np.zeros(N_BEAMS * (scan_history - 1))]).astype(np.float32)
+    previous ``k - 1`` observations follow, in [0, 1] (with ``scan_motion="changes"`` each
+    beam's change since then, in [-1, 1])."""
+    past_low = -1.0 if scan_motion == "changes" else 0.0
+    past = np.full(N_BEAMS * (scan_history - 1), past_low)
+    low = np.concatenate([np.zeros(41), -np.ones(3), past]).astype(np.float32)
     high = np.ones(observation_size(N_BEAMS, scan_history), np.float32)
     return gym.spaces.Box(low, high, dtype=np.float32)
 
@@ -119,8 +122,9 @@ class NavEnv(gym.Env):
         random_mover_phase: random start point on each mover's loop per episode.
         lidar_dropout, scan_period, action_delay: the sim-to-real options of
             :func:`morlnav.make_params` (off by default).
-        scan_history, scan_stride: scans in each observation (1: the 44 values; ``k``: 40
-            more per past scan) and control steps between them (see :func:`morlnav.make_params`).
+        scan_history, scan_stride, scan_motion: scans in each observation (1: the 44
+            values; ``k``: 40 more per past scan), control steps between them, and what the
+            past ones show, ``"scans"`` or ``"changes"`` (see :func:`morlnav.make_params`).
         render_mode: ``"rgb_array"`` or ``"human"``.
     """
 
@@ -130,7 +134,8 @@ class NavEnv(gym.Env):
                  reward: str = "paper", lidar_noise: float = 0.01, dt: float = 0.1,
                  timeout: float = 50.0, random_mover_phase: bool = True,
                  lidar_dropout: float = 0.0, scan_period: int = 1, action_delay: int = 0,
-                 scan_history: int = 1, scan_stride: int = 1, render_mode: str | None = None):
+                 scan_history: int = 1, scan_stride: int = 1, scan_motion: str = "scans",
+                 render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; "
                              f"got {render_mode!r}")
@@ -138,14 +143,15 @@ class NavEnv(gym.Env):
         self._kwargs = dict(stage=stage, discrete=discrete, reward=reward, lidar_noise=lidar_noise,
                             dt=dt, timeout=timeout, random_mover_phase=random_mover_phase,
                             lidar_dropout=lidar_dropout, scan_period=scan_period, action_delay=action_delay,
-                            scan_history=scan_history, scan_stride=scan_stride, render_mode=render_mode)
+                            scan_history=scan_history, scan_stride=scan_stride, scan_motion=scan_motion,
+                            render_mode=render_mode)
         self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout, lidar_noise=lidar_noise,
                                   random_mover_phase=random_mover_phase, lidar_dropout=lidar_dropout,
                                   scan_period=scan_period, action_delay=action_delay, scan_history=scan_history,
-                                  scan_stride=scan_stride)
+                                  scan_stride=scan_stride, scan_motion=scan_motion)
         self.discrete = bool(discrete)
         self.render_mode = render_mode
-        self.observation_space = observation_space(self.params.scan_history)
+        self.observation_space = observation_space(self.params.scan_history, self.params.scan_motion)
         self.action_space = action_space(self.discrete)
         self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / dt))))
         self._layout = jitted.Layout(self.params)

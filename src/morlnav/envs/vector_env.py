@@ -39,8 +39,8 @@ class NavVectorEnv(gym.vector.VectorEnv):
                  reward: str = "paper", lidar_noise: float = 0.01, dt: float = 0.1,
                  timeout: float = 50.0, random_mover_phase: bool = True,
                  lidar_dropout: float = 0.0, scan_period: int = 1, action_delay: int = 0,
-                 scan_history: int = 1, scan_stride: int = 1, render_mode: str | None = None,
-                 max_episode_steps: int | None = None):
+                 scan_history: int = 1, scan_stride: int = 1, scan_motion: str = "scans",
+                 render_mode: str | None = None, max_episode_steps: int | None = None):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -50,11 +50,11 @@ class NavVectorEnv(gym.vector.VectorEnv):
         self.params = make_params(stage, reward=reward, dt=dt, timeout=timeout, lidar_noise=lidar_noise,
                                   random_mover_phase=random_mover_phase, lidar_dropout=lidar_dropout,
                                   scan_period=scan_period, action_delay=action_delay, scan_history=scan_history,
-                                  scan_stride=scan_stride)
+                                  scan_stride=scan_stride, scan_motion=scan_motion)
         self.num_envs = num_envs
         self.discrete = bool(discrete)
         self.render_mode = render_mode
-        self.single_observation_space = observation_space(self.params.scan_history)
+        self.single_observation_space = observation_space(self.params.scan_history, self.params.scan_motion)
         self.single_action_space = action_space(self.discrete)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)

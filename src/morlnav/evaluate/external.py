@@ -51,7 +51,7 @@ from morlnav.sim.stage import available_stages
 
 # The env settings that define a suite besides its stage (NavEnv's keyword arguments).
 ENV_SETTINGS = ("reward", "lidar_noise", "dt", "timeout", "random_mover_phase", "lidar_dropout", "scan_period",
-                "action_delay", "scan_history", "scan_stride")
+                "action_delay", "scan_history", "scan_stride", "scan_motion")
 _STEP_INFO = ("reward_components", "min_obstacle_dist", "linear_velocity", "angular_velocity")
 INT_FIELDS = ("outcome", "steps")
 

@@ -40,6 +40,7 @@ from morlnav.sim.params import (
     MAX_SUBSTEPS,
     N_BEAMS,
     REWARD_VARIANTS,
+    SCAN_MOTIONS,
     V_MAX,
     make_params,
 )
@@ -83,6 +84,8 @@ class EnvConfig:
     # which show the movers' motion).
     scan_history: int = setting(1, ge=1, le=MAX_SCAN_HISTORY)
     scan_stride: int = setting(1, ge=1, le=MAX_SCAN_STRIDE)  # control steps between those scans
+    # What those scans show: as read, or each beam's change since, seen from today's pose.
+    scan_motion: str = setting("scans", choices=SCAN_MOTIONS)
 
 
 MAX_UPDATES_PER_STEP = 1024  # batches sampled per step of a seed: ceil(num_envs / train_every) * gradient_steps

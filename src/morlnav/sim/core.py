@@ -24,7 +24,7 @@ import numpy as np
 
 from morlnav.sim import geometry as geo
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, NONE, SUCCESS, TIMEOUT
-from morlnav.sim.params import EnvParams
+from morlnav.sim.params import CHANGE_RANGE, SURFACE_GAP, EnvParams
 from morlnav.sim.rewards import N_OBJECTIVES, reward_terms, reward_vector, scalar_reward
 
 OBS_SIZE = 44  # the reference's observation; params.observation_size with scan_history > 1
@@ -54,7 +54,8 @@ class EnvState(NamedTuple):
     # world carries nothing more (and checkpoints written before the options still load).
     # The scans the state holds, flat: with scan_history > 1 those of the previous
     # (scan_history - 1) * scan_stride observations, newest first (the newest is the scan a
-    # scan_period > 1 holds); else, with scan_period > 1, the held scan; (0,) when both
+    # scan_period > 1 holds), each followed by the pose it was read from (x, y, heading)
+    # with scan_motion "changes"; else, with scan_period > 1, the held scan; (0,) when both
     # options are off. One leaf, so checkpoints keep their layout.
     scan: jax.Array
     pending: jax.Array  # (action_delay, 2) commands not yet in effect, oldest first, else (0, 2)
@@ -175,10 +176,54 @@ def goal_polar(pos, heading, goal):
     return dist, angle
 
 
+def seen_from(params: EnvParams, scan, then, now):
+    """The normalised past ``scan`` (read from pose ``then`` = (x, y, heading)) seen along
+    today's beams from pose ``now``, and where it is known: ``(ranges (n,), known (n,))``.
+
+    Neighbouring beam ends whose ranges differ by at most ``SURFACE_GAP`` are joined into
+    one surface (a straight wall between two beam ends is exact); each of today's beams takes
+    the nearest such segment it crosses. A beam that crosses none (no past surface there:
+    an edge, an occlusion, or nothing within range) is not known."""
+    r = scan * params.lidar_max
+    hit = scan < 1.0  # a beam at range_max saw nothing
+    ang = beam_angles(params) + then[2]
+    ends = then[:2] + r[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
+    c, s = jnp.cos(now[2]), jnp.sin(now[2])
+    d = ends - now[:2]
+    a = jnp.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=-1)  # today's robot frame
+    b = jnp.roll(a, -1, axis=0)  # segment i joins beam ends i and i + 1
+    joined = hit & jnp.roll(hit, -1) & (jnp.abs(r - jnp.roll(r, -1)) <= SURFACE_GAP)
+    base = beam_angles(params)
+    u = jnp.stack([jnp.cos(base), jnp.sin(base)], axis=-1)  # (n, 2) today's beam directions
+    e = b - a  # (n, 2)
+
+    def cross(p, q):
+        return p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]
+
+    # The ray t u (beam j) meets the segment a + s e (segment i) where t u - s e = a.
+    denom = cross(u[:, None], e[None])  # (beams, segments)
+    safe = jnp.where(jnp.abs(denom) > 1e-9, denom, 1.0)
+    t = cross(a[None], e[None]) / safe
+    frac = cross(a[None], u[:, None]) / safe
+    crosses = joined[None] & (jnp.abs(denom) > 1e-9) & (frac >= -1e-6) & (frac <= 1.0 + 1e-6) & (t > 0.0)
+    t = jnp.min(jnp.where(crosses, t, jnp.inf), axis=1)
+    known = jnp.isfinite(t)
+    return jnp.where(known, jnp.clip(t / params.lidar_max, 0.0, 1.0), 0.0), known
+
+
+def scan_changes(params: EnvParams, scan, past, then, now):
+    """The ``"changes"`` values: ``(scan - past seen from now) * lidar_max / CHANGE_RANGE``,
+    clipped to [-1, 1]; 0 where the past is not known along the beam (:func:`seen_from`)."""
+    seen, known = seen_from(params, past, then, now)
+    change = jnp.clip((scan - seen) * (params.lidar_max / CHANGE_RANGE), -1.0, 1.0)
+    return jnp.where(known, change, 0.0)
+
+
 def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None):
     """``(obs, state)``: the float32 observation of ``state`` (44 values; with ``scan_history =
     k > 1`` the scans of the observations ``s, 2s, ..., (k - 1) s`` steps before follow,
-    ``s = scan_stride``, newest first) and the
+    ``s = scan_stride``, newest first, or with ``scan_motion = "changes"`` each beam's change
+    since then, :func:`scan_changes`) and the
     state with the scans it holds updated (``movers``: their positions at ``state.time``
     when the caller has them already; ``distances``: the beams' true distances, as
     :func:`lidar_ranges`)."""
@@ -188,12 +233,19 @@ def observe(key, params: EnvParams, state: EnvState, movers=None, distances=None
     past = []
     if params.scan_history > 1:
         n, stride = params.n_beams, params.scan_stride
-        before = state.scan.reshape((params.scan_history - 1) * stride, n)
+        changes = params.scan_motion == "changes"
+        pose = jnp.concatenate([state.pos, state.heading[None]]).astype(jnp.float32)
+        entry = jnp.concatenate([scan, pose]) if changes else scan  # what is kept of this observation
+        before = state.scan.reshape((params.scan_history - 1) * stride, entry.shape[0])
         # A fresh episode has seen nothing before: its past scans are its first (no motion).
-        before = jnp.where(state.steps == 0, scan[None], before)
+        before = jnp.where(state.steps == 0, entry[None], before)
         # Newest first: the first is also the scan a scan_period > 1 holds (sensed_ranges).
-        state = state._replace(scan=jnp.concatenate([scan, before[:-1].reshape(-1)]))
-        past = [before[stride - 1::stride].reshape(-1)]  # the scans of stride, 2 stride, ... steps before
+        state = state._replace(scan=jnp.concatenate([entry, before[:-1].reshape(-1)]))
+        picked = before[stride - 1::stride]  # the scans of stride, 2 stride, ... steps before
+        if changes:
+            past = [jax.vmap(lambda p: scan_changes(params, scan, p[:n], p[n:], pose))(picked).reshape(-1)]
+        else:
+            past = [picked.reshape(-1)]
     elif params.scan_period > 1:
         state = state._replace(scan=scan)
     dist, angle = goal_polar(state.pos, state.heading, state.goal)
@@ -215,11 +267,13 @@ def observation(key, params: EnvParams, state: EnvState, movers=None):
 def option_shapes(params: EnvParams) -> tuple[tuple[int], tuple[int, int]]:
     """The shapes of ``EnvState.scan`` and ``EnvState.pending``: zero-sized when the option
     is off."""
+    width = params.n_beams
     if params.scan_history > 1:  # the last observations' scans, the held one among them
         scans = (params.scan_history - 1) * params.scan_stride
+        width += 3 * (params.scan_motion == "changes")  # and the pose each was read from
     else:
         scans = 1 if params.scan_period > 1 else 0
-    return (params.n_beams * scans,), (params.action_delay, 2)
+    return (width * scans,), (params.action_delay, 2)
 
 
 def option_state(params: EnvParams):

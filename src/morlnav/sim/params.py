@@ -49,6 +49,17 @@ MAX_SCAN_PERIOD = 100
 MAX_ACTION_DELAY = 50
 MAX_SCAN_HISTORY = 8
 MAX_SCAN_STRIDE = 20
+# What the past scans of a history show (``scan_motion``): "scans", the scans as they were
+# read; "changes", each beam's change since then, the past scan seen from today's pose.
+SCAN_MOTIONS = ("scans", "changes")
+# "changes": a change of CHANGE_RANGE metres or more reads +-1. A mover moves 4-7 cm in
+# 0.5 s, the LiDAR's noise is 1 cm: in metres / 3.5 m they would be 0.01-0.02 of the
+# input range, too small for a network whose other inputs span [0, 1].
+CHANGE_RANGE = 0.2
+# "changes": two neighbouring beam ends are one surface (the segment between them is
+# seen from the new pose) when their ranges differ by at most this much (m); a larger
+# step is an edge: the ray through the gap has no past range, and reads no change.
+SURFACE_GAP = 0.25
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,6 +90,9 @@ class EnvParams:
     # Control steps between the scans of the history: per step a mover moves about 1 cm,
     # the LiDAR's noise is 1 cm, so consecutive scans barely show the motion.
     scan_stride: int = 1
+    # What the past scans show: "scans" (as read) or "changes" (each beam's change since
+    # then, seen from the current pose: the world that stands still cancels, the movers stay).
+    scan_motion: str = "scans"
     n_substeps: int = 1
     v_max: float = V_MAX
     w_max: float = W_MAX
@@ -165,6 +179,7 @@ def make_params(
     action_delay: int = 0,
     scan_history: int = 1,
     scan_stride: int = 1,
+    scan_motion: str = "scans",
 ) -> EnvParams:
     """Build validated simulator parameters.
 
@@ -190,6 +205,13 @@ def make_params(
             usual 44 values (which stay as they are). 1 is the reference's observation.
         scan_stride: control steps between the scans of the history (an integer in
             [1, 20]): the past scans are those of ``stride, 2 * stride, ...`` steps before.
+        scan_motion: what the past scans show (with ``scan_history > 1``): ``"scans"``, the
+            normalised ranges as they were read, or ``"changes"``: for each beam, today's
+            range minus the past scan's surface seen along that beam from today's pose
+            (odometry; the beam ends joined where neighbours are one surface), over
+            ``CHANGE_RANGE`` (0.2 m) and clipped to [-1, 1]; the world that stands still
+            reads 0 and only what moved (the movers) stays. 0 where the past scan saw no
+            surface along the beam.
     """
     if reward not in REWARD_VARIANTS:
         raise ValueError(f"reward must be one of {', '.join(REWARD_VARIANTS)}; got {reward!r}")
@@ -207,6 +229,11 @@ def make_params(
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
             unit = "scans" if name == "scan_history" else "control steps"
             raise ValueError(f"{name} must be an integer in [{lo}, {hi}] ({unit}); got {value!r}")
+    if scan_motion not in SCAN_MOTIONS:
+        raise ValueError(f"scan_motion must be one of {', '.join(SCAN_MOTIONS)}; got {scan_motion!r}")
+    if scan_motion != "scans" and scan_history < 2:
+        raise ValueError(f"scan_motion {scan_motion!r} needs scan_history >= 2 (past scans to compare); "
+                         f"got scan_history {scan_history}")
     n_substeps = max(1, math.ceil(V_MAX * float(dt) / MAX_SUBSTEP_TRAVEL - 1e-9))
     if n_substeps > MAX_SUBSTEPS:
         raise ValueError(f"dt must be <= {MAX_SUBSTEPS * MAX_SUBSTEP_TRAVEL / V_MAX:.2f} s (at most {MAX_SUBSTEPS} "
@@ -238,6 +265,7 @@ def make_params(
         action_delay=int(action_delay),
         scan_history=int(scan_history),
         scan_stride=int(scan_stride),
+        scan_motion=str(scan_motion),
         n_substeps=n_substeps,
         fallback_start=fallback_start,
         fallback_goal=fallback_goal,
