@@ -124,6 +124,25 @@ def test_no_args_shows_help():
     assert "render" in res.output and "stages" in res.output
 
 
+def test_every_option_help_is_shown_whole():
+    """Rich reads ``[word]`` in a help text as markup and drops it (``pip install -e
+    '.[mujoco]'`` showed as ``'.'``): each option's help must appear in ``--help`` as written,
+    a ``\\[`` escape shown as ``[``."""
+    import typer
+
+    commands = []
+    for name, command in typer.main.get_command(app).commands.items():
+        subs = getattr(command, "commands", {})  # a group (ros2, ros1): its commands
+        commands += [([name, sub], c) for sub, c in subs.items()] if subs else [([name], command)]
+    for name, command in commands:
+        res = runner.invoke(app, [*name, "--help"], env={"COLUMNS": "100", "NO_COLOR": "1", "TERM": "dumb"})
+        assert res.exit_code == 0, res.output
+        shown = " ".join(re.sub(r"[│╭╮╰╯─]", " ", res.output).split())
+        for param in command.params:
+            help_text = getattr(param, "help", None) or ""
+            assert " ".join(help_text.replace("\\[", "[").split()) in shown, (name, param.name)
+
+
 def test_write_video_rejects_suffix_and_cleans_up(tmp_path):
     from morlnav.render.video import write_video
 

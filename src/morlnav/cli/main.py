@@ -279,7 +279,7 @@ def eval_(
              "scan_period=2 (a 5 Hz scan), action_delay=1 (a command one step late).")] = False,
     engine: Annotated[str, typer.Option(
         help="jax (the kinematic simulator) or mujoco: the same suite in MuJoCo with a wheeled TurtleBot3, "
-             "reported beside the kinematic result (the transfer gap; needs pip install -e '.[mujoco]').")] = "jax",
+             "reported beside the kinematic result (the transfer gap; needs pip install -e '.\\[mujoco]').")] = "jax",
     robot: Annotated[str, typer.Option(
         help="--engine mujoco: burger (the TurtleBot3 Burger's motors and wheels) or idealised "
              "(strong motors, no speed limit: what the kinematic world assumes).")] = "burger",
@@ -386,7 +386,7 @@ def pareto(
     against: Annotated[list[Path] | None, typer.Option(
         help="Single-objective runs to draw on the front (repeat the option).")] = None,
     out: Annotated[Path | None, typer.Option(
-        help="Folder for pareto.json, the figures and their CSVs [default: RUN_DIR/pareto].")] = None,
+        help="Folder for pareto.json, the figures and their CSVs (default: RUN_DIR/pareto).")] = None,
     grid: Annotated[int, typer.Option(help="Partitions of the weights grid (3: 20 preferences).")] = 3,
     sweep: Annotated[int, typer.Option(help="Points of the safety-weight sweep (>= 2).")] = 6,
     episodes: Annotated[int, typer.Option(help="Suite episodes per preference and seed.")] = 50,
@@ -662,7 +662,7 @@ def report_(
     episodes: Annotated[int, typer.Option(help="Suite episodes per seed of each cell's evaluation.")] = 100,
     transfer: Annotated[bool, typer.Option(
         help="A transfer column: each cell's suite also in MuJoCo with a wheeled TurtleBot3 (success there, "
-             "and the gap); needs pip install -e '.[mujoco]'.")] = False,
+             "and the gap); needs pip install -e '.\\[mujoco]'.")] = False,
 ) -> None:
     """The experiment's report: index.html, report.md with its figures, results.tex (tables for a paper)."""
     from morlnav.experiment import read_experiment
