@@ -44,6 +44,10 @@ td3:
 mo-td3:
   agent:
     relabel_weights: 2
+    # 3e-4, not TD3's 1e-3 (2026-12-21, B, 5 seeds x 4000 episodes): hypervolume 0.77 against
+    # 0.72, the safety sweep's collisions falling 11.2% -> 4.4-4.8% (Spearman -0.90 against
+    # -0.03), smoothness |dw| 0.43 against 0.66-0.73 rad/s (BENCHMARKS.md); A not measured yet.
+    lr: 0.0003
   train:
     pareto_every: 100
 mo-ddpg:

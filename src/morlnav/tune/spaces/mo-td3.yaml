@@ -1,6 +1,6 @@
 # MO-TD3's search space for `morlnav tune --algo mo-td3` (TD3's, and the weights relabelled
 # per transition; objective success or hypervolume).
-agent.lr: {low: 3.0e-4, high: 3.0e-3, log: true}
+agent.lr: {low: 1.0e-4, high: 3.0e-3, log: true}
 agent.tau: {low: 0.002, high: 0.02, log: true}
 agent.noise_sigma: {low: 0.05, high: 0.4}
 agent.relabel_weights: {choices: [1, 2, 4]}
