@@ -221,6 +221,22 @@ def test_bad_scan_motion_is_refused_naming_it():
         api.build_config("td3", "B", settings={"env.scan_history": 2, "env.scan_motion": "diff"})
 
 
+def test_a_policy_file_with_a_bad_scan_motion_is_refused_naming_the_field(tmp_path):
+    folder = _policy_folder(tmp_path, 2)
+    meta = json.loads((tmp_path / "policy.json").read_text())
+    for observation, message in (({"scan_motion": "diff"}, "observation.scan_motion must be one of scans, changes"),
+                                 ({"scan_motion": "changes"}, "observation.change_range"),
+                                 ({"scan_motion": "changes", "change_range": 0.2, "surface_gap": -1},
+                                  "observation.surface_gap must be a number > 0")):
+        (tmp_path / "policy.json").write_text(json.dumps({**meta, "observation": {**meta["observation"],
+                                                                                   **observation}}))
+        with pytest.raises(rt.PolicyFormatError, match=message):
+            rt.load(folder)
+    (tmp_path / "policy.json").write_text(json.dumps({**meta, "observation": {
+        **meta["observation"], "scan_motion": "changes", "change_range": 0.2, "surface_gap": 0.25}}))
+    assert rt.load(folder).observation["scan_motion"] == "changes"
+
+
 # td3 learns from the changes, mo-td3 from the scans: each exported and driven by the runtime.
 HISTORY_RUNS = {"td3": {"env.scan_motion": "changes"}, "mo-td3": {}}
 
