@@ -27,9 +27,10 @@ from morlnav.evaluate.claims import claim_weights, per_seed_vector_return
 from morlnav.evaluate.statistics import iqm_ci
 from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
 from morlnav.experiment.cells import read_progress
-from morlnav.report.experiment_report import claims_verdict
+from morlnav.report.experiment_report import claims_verdict, machines_note
 from morlnav.runs import rundir
 from morlnav.runs.config import ConfigError
+from morlnav.runs.machine import describe_machine, this_machine
 
 runner = CliRunner()
 
@@ -356,6 +357,24 @@ window.addEventListener("load", function () {
 </script>"""
 
 
+def test_the_report_warns_when_cells_ran_on_different_machines():
+    class Cell:  # what machines_note reads of a report's cell
+        def __init__(self, trained, evaluated):
+            self._trained, self.evaluated_on = trained, evaluated
+
+        def trained_on(self):
+            return self._trained
+
+    a = {"cpu": "A", "features": "avx2", "cores": 1, "device": "cpu", "jax": "1"}
+    b, c = {**a, "cpu": "B"}, {**a, "features": "avx2 avx512f"}
+    one = [Cell([(1, 40, a)], {**a, "cores": 2}), Cell([(1, 20, None), (21, 40, a)], None)]
+    assert machines_note(one) is None  # the cores and unrecorded stretches do not make another machine
+    note = machines_note([*one, Cell([(1, 40, a)], b)])  # evaluated elsewhere
+    assert note.startswith("**These cells ran on 2 machines.**") and "Compare cells of one machine" in note
+    assert machines_note([Cell([(1, 10, a), (11, 40, c)], a), Cell([(1, 40, b)], b)]).startswith(
+        "**These cells ran on 3 machines.**")
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory, local_grid):
     """The local grid with a multi-objective cell added (--force: the two trained cells are
@@ -392,11 +411,21 @@ def test_report_has_every_figure_and_table(report):
         assert f"(figures/{png})" in md
     assert "mo-td3_empty_tuned @ safety" in md and "mo-td3_empty_tuned @ speed" in md
     tex = (folder / "results.tex").read_text()
-    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 9
+    assert tex.count("\\begin{tabular}") == tex.count("\\bottomrule") == 10
     assert "\\toprule" in tex and "td3\\_empty\\_tuned" in tex and "$\\pm$" in tex
     results = json.loads((folder / "results.json").read_text())
     assert set(results["cells"]) == {"dqn_empty_tuned", "td3_empty_tuned", "mo-td3_empty_tuned"}
     assert results["cells"]["td3_empty_tuned"]["episodes"] == 6
+    # every cell trained and evaluated here: named in a table, with no warning of mixed machines
+    here = this_machine()
+    assert results["machine"] == here and f"this report ran on {describe_machine(here)}" in md
+    for name, cell in results["cells"].items():  # trained by a worker pinned to its share of the cores
+        (stretch,) = cell["trained_on"]
+        assert (stretch["first"], stretch["last"]) == (1, cell["episodes"]), name
+        assert {**stretch["machine"], "cores": here["cores"]} == here and 1 <= stretch["machine"]["cores"]
+        assert cell["evaluated_on"] == here
+    assert "## Machines" in md and "| cell | trained on | evaluated on |" in md
+    assert "machines.**" not in md
     # the IQM columns are the IQM of the per-seed suite scores, pooled per algorithm over its stages
     per_seed = json.loads((out / "td3_empty_tuned" / "eval.json").read_text())["per_seed"]["success_rate"]
     assert results["cells"]["td3_empty_tuned"]["suite_iqm"]["success_rate"] == iqm_ci(per_seed)

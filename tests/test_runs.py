@@ -24,6 +24,7 @@ from morlnav.cli.main import app
 from morlnav.evaluate.compare import write_compare_csv
 from morlnav.runs import CheckpointError, RunWarning, load_policy, read_config
 from morlnav.runs import checkpoint as ckpt
+from morlnav.runs.machine import _cpuinfo, describe_machine, read_machines, this_machine, trained_on
 from morlnav.runs.policy import read_policy
 from morlnav.train.runner import Trainer
 
@@ -165,6 +166,7 @@ def test_legacy_runs_have_no_policy_files_and_evaluate_as_before(legacy):
         expected = json.loads((legacy / "expected" / f"{name}_eval.json").read_text())
         got = json.loads(json.dumps(summary))
         got["run"].pop("dir")
+        assert got.pop("machine") == this_machine()  # the evaluation names where it ran
         assert got.pop("seeds") == expected["run"]["seeds"]
         assert_records_close(got, expected, where=name)
 
@@ -183,6 +185,8 @@ def test_legacy_runs_resume_to_what_a_straight_run_gave(legacy):
             assert_records_close(rows_of(run / "pareto.csv"), rows_of(legacy / "expected" / "mo-td3_8_pareto.csv"))
         assert (run / "policies" / "policy-00000008.npz").is_file()  # it has one now
         assert read_config(run).stage_sha256 is not None
+        # written before machines.csv: its first 4 episodes' machine is not known, the resumed ones' is
+        assert trained_on(read_machines(run / "machines.csv"), 8) == [(1, 4, None), (5, 8, this_machine())]
 
 
 def test_legacy_runs_plot_and_compare_as_before(legacy, tmp_path):
@@ -204,3 +208,57 @@ def test_legacy_run_policy_comes_from_its_checkpoint_without_reading_the_replay(
     cfg, agent, params = load_policy(legacy / "td3")
     assert cfg.episodes == 4 and agent.name == "td3"
     assert jax.tree_util.tree_leaves(params)[0].shape[0] == 2  # two seeds
+
+
+# ----------------------------------------------------------------------------- the machines of a run
+
+CPUINFO = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: 25
+model\t\t: 17
+model name\t: AMD EPYC
+flags\t\t: fpu sse4_2 avx2 fma avx512f avx512_bf16 xsave
+
+processor\t: 1
+model name\t: another
+"""
+
+
+def test_cpuinfo_names_the_model_numbers_and_the_vector_extensions():
+    assert _cpuinfo(CPUINFO) == ("AMD EPYC (family 25, model 17)", "sse4_2 avx2 fma avx512f avx512_bf16")
+    assert _cpuinfo("model name\t: Apple M2\nflags\t: neon\n") == ("Apple M2", "none")
+    machine = {"cpu": "AMD EPYC (family 25, model 17)", "features": "avx2 fma", "cores": 2, "device": "cpu",
+               "jax": "0.10.2"}
+    assert describe_machine(machine) == "AMD EPYC (family 25, model 17) [avx2 fma], 2 cores, cpu; jax 0.10.2"
+    plain = describe_machine({**machine, "features": "none"}, cores=False)
+    assert plain == "AMD EPYC (family 25, model 17), cpu; jax 0.10.2"
+
+
+def test_trained_on_joins_the_processes_of_one_machine_and_names_the_unrecorded_start():
+    a = {"cpu": "A", "features": "avx2", "cores": 2, "device": "cpu", "jax": "1"}
+    b = {**a, "cpu": "B"}
+    rows = [{"episode": 2001, **b}, {"episode": 1, **a}, {"episode": 1001, **a}]
+    assert trained_on(rows, 4000) == [(1, 2000, a), (2001, 4000, b)]
+    assert trained_on(rows, 1500) == [(1, 1500, a)]  # a row after the episodes done is not counted
+    assert trained_on([{"episode": 1501, **b}], 3000) == [(1, 1500, None), (1501, 3000, b)]
+    assert trained_on([], 40) == [(1, 40, None)]
+    fewer = {**a, "cores": 1}  # shown apart (the report does not count it as another machine)
+    assert trained_on([{"episode": 1, **a}, {"episode": 11, **fewer}], 20) == [(1, 10, a), (11, 20, fewer)]
+
+
+def test_a_run_records_its_machine_and_a_resume_drops_the_rows_it_trains_again(tiny_runs, tmp_path):
+    cfg, original = tiny_runs["dqn"]
+    here = this_machine()
+    rows = read_machines(original / "machines.csv")
+    assert rows == [{"episode": 1, **here}]  # one process, from episode 1
+    assert set(here) == {"cpu", "features", "cores", "device", "jax", "jaxlib", "python"} and all(here.values())
+    run = tmp_path / "run"
+    shutil.copytree(original, run)
+    with open(run / "machines.csv", "a") as f:  # a process that started at episode 5 and died before a checkpoint
+        f.write("5,Lost CPU,none,1,cpu,0,0,3\n")
+    api.train(dataclasses.replace(cfg, episodes=6), run, resume=True, progress=False)
+    rows = read_machines(run / "machines.csv")
+    assert [r["episode"] for r in rows] == [1, 5] and rows[1] == {"episode": 5, **here}
+    assert trained_on(rows, 6) == [(1, 6, here)]
+    api.train(dataclasses.replace(cfg, episodes=2), run, force=True, progress=False)  # replaced: one row again
+    assert read_machines(run / "machines.csv") == [{"episode": 1, **here}]

@@ -22,6 +22,7 @@ from morlnav.evaluate.pareto import evaluate_front
 from morlnav.evaluate.suite import check_episodes, evaluate, format_mean_ci, write_json
 from morlnav.runs import RunWarning, env_params, load_policy
 from morlnav.runs.config import ConfigError, check_suite_size, current_stage_digest, env_kwargs, resolve_stage
+from morlnav.runs.machine import this_machine
 
 
 def run_meta(run_dir, cfg) -> dict:
@@ -75,6 +76,7 @@ def evaluate_run(run_dir: str | Path, episodes: int = 100, *, stage: str | None 
     summary = evaluate(params, agent.greedy, policy_params, episodes=episodes, suite_seed=suite_seed)
     summary["run"] = run_meta(run_dir, cfg)
     summary["seeds"] = list(cfg.seeds)
+    summary["machine"] = this_machine()  # another CPU type rounds otherwise (morlnav.runs.machine)
     if w is not None:
         summary["preference"] = [float(x) for x in w]
     if json_out is not None:
@@ -155,6 +157,7 @@ def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = 
     summary = evaluate_front(params, agent.greedy, policy_params, w, episodes, suite_seed)
     summary["run"] = run_meta(run_dir, cfg)
     summary["seeds"] = list(cfg.seeds)
+    summary["machine"] = this_machine()
     if grid is not None:
         summary["suite"]["grid_partitions"] = int(grid)
     if json_out is not None:

@@ -13,7 +13,8 @@ Contents: the grid, the paper's Figs. 5-6 per stage (reward per 100 episodes, ba
 seeds), Fig. 7's panel per cell, the four best episodes beside the paper's, the suite table
 (mean ± 95% CI over seeds, and the interquartile mean with its stratified-bootstrap
 interval: :mod:`morlnav.evaluate.statistics`), each algorithm's success pooled over its
-stages, wall-clock and environment steps per cell, the paper's four
+stages, wall-clock and environment steps per cell, the machines each cell was trained and
+evaluated on (:mod:`morlnav.runs.machine`: results differ between CPU types), the paper's four
 findings checked one by one, and for multi-objective cells the paper's claim checked
 (:mod:`morlnav.evaluate.claims`: the verdict in one sentence, the safety-heavy preference,
 the safety sweep, the front's quality and its dominance margin over each single-objective
@@ -63,7 +64,8 @@ from morlnav.report.figures import (
 )
 from morlnav.report.pareto_figures import front_figure
 from morlnav.runs.config import ConfigError
-from morlnav.runs.rundir import EVALUATION, FRONT, PREFERENCE_EVALUATION, TRANSFER
+from morlnav.runs.machine import describe_machine, read_machines, this_machine, trained_on
+from morlnav.runs.rundir import EVALUATION, FRONT, MACHINES, PREFERENCE_EVALUATION, TRANSFER
 from morlnav.sim.rewards import OBJECTIVES
 
 WINDOW = 100  # episodes per point, as the paper's curves
@@ -145,6 +147,14 @@ class _CellResults:
     @property
     def steps_per_seed(self) -> float:
         return self.env_steps / max(len(self.record.get("total_steps", [])), 1)
+
+    def trained_on(self) -> list[tuple[int, int, dict | None]]:
+        """The machine of each stretch of the cell's episodes (:func:`morlnav.runs.machine.trained_on`)."""
+        return trained_on(read_machines(self.dir / MACHINES), self.done)
+
+    @property
+    def evaluated_on(self) -> dict | None:
+        return self.eval.get("machine")  # None: evaluated before evaluations named their machine
 
     def vector_return(self) -> list[float]:
         return [self.eval["across_seeds"][f"return_{c}"]["mean"] for c in OBJECTIVES]
@@ -338,6 +348,36 @@ def _wallclock_table(cells: list[_CellResults]) -> Table:
                  "evaluations not included.")
 
 
+def _machine(machine: dict | None) -> str:
+    return "not recorded" if machine is None else describe_machine(machine)
+
+
+def _stretches(stretches: list[tuple[int, int, dict | None]]) -> str:
+    if len(stretches) == 1:
+        return _machine(stretches[0][2])
+    return "; ".join(f"episodes {a}–{b}: {_machine(m)}" for a, b, m in stretches)
+
+
+def machines_note(cells: list[_CellResults]) -> str | None:
+    """A warning when the cells were trained or evaluated on more than one recorded machine
+    (told apart by what decides the rounding: not by the cores they were given)."""
+    machines = [m for c in cells for _, _, m in c.trained_on()] + [c.evaluated_on for c in cells]
+    seen = {describe_machine(m, cores=False) for m in machines if m is not None}
+    if len(seen) < 2:
+        return None
+    return (f"**These cells ran on {len(seen)} machines.** XLA compiles for the CPU it runs on, so the same "
+            "config and seed trained on another CPU type rounds differently and ends with another policy; the "
+            "difference between machines can exceed the 95% CIs over seeds. Compare cells of one machine.")
+
+
+def _machines_table(cells: list[_CellResults], report_machine: str) -> Table:
+    rows = [[c.name, _stretches(c.trained_on()), _machine(c.evaluated_on)] for c in cells]
+    return Table("Machines", ["cell", "trained on", "evaluated on"], rows, "machines",
+                 "The CPU (with the vector extensions XLA compiles for), the cores the process could use, the "
+                 f"device and jax, from each run's machines.csv and evaluation; this report ran on {report_machine}.",
+                 align="lll")
+
+
 def _best_table(cells: list[_CellResults]) -> Table:
     rows = []
     for c in cells:
@@ -429,6 +469,11 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes, transfer))
                     .add(_pooled_table(pooled)))
     sections.append(Section("Training cost").add(_wallclock_table(cells)))
+    report_machine = describe_machine(this_machine())
+    machines = Section("Machines").add(_machines_table(cells, report_machine))
+    if (note := machines_note(cells)) is not None:
+        machines.add(note)
+    sections.append(machines)
     checked = Section("The paper's findings, checked").add(_findings_table(found))
     for f in found:
         checked.add(f"**{f['finding']}** ({f['verdict']}), measured as: {f['measure']}.")
@@ -446,11 +491,15 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     if len(trained) < len(exp.cells):
         intro.append("Not trained yet: " + ", ".join(c.name for c in exp.cells if c not in trained) + ".")
     paths = write_document(out, title, intro, sections, f"{title}: tables ({when})")
-    paths.append(write_json({"experiment": exp.name, "episodes": episodes, "findings": found,
+    paths.append(write_json({"experiment": exp.name, "episodes": episodes, "machine": this_machine(),
+                             "findings": found,
                              "pooled_success": pooled, "claims": claims,
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),
+                                                "trained_on": [{"first": a, "last": b, "machine": m}
+                                                               for a, b, m in c.trained_on()],
+                                                "evaluated_on": c.evaluated_on,
                                                 "stability": stability(c.run),
                                                 "suite": c.eval["across_seeds"],
                                                 "suite_iqm": {k: cell_iqm(c.eval, k) for k, _ in IQM_COLUMNS},

@@ -4,6 +4,7 @@ there, and the lock that makes one training process its only writer.
     DIR/config.yaml        the resolved config (written once the run can start)
     DIR/episodes.csv       one row per seed and completed episode   (morlnav.runs.logs)
     DIR/pareto.csv         multi-objective runs with train.pareto_every
+    DIR/machines.csv       the machine of each training process               (morlnav.runs.machine)
     DIR/checkpoints/       ckpt-EEEEEEEE.npz and latest.json        (morlnav.runs.checkpoint)
     DIR/policies/          policy-EEEEEEEE.npz beside each checkpoint (morlnav.runs.policy)
     DIR/tb/                TensorBoard events, one folder per seed
@@ -39,6 +40,7 @@ from morlnav.settings import read_yaml_mapping
 CONFIG = "config.yaml"
 EPISODES = "episodes.csv"
 PARETO = "pareto.csv"
+MACHINES = "machines.csv"
 CHECKPOINTS = "checkpoints"
 POLICIES = "policies"
 TENSORBOARD = "tb"
@@ -52,7 +54,7 @@ TRANSFER = "transfer.json"
 LOCK = ".lock"
 # What evaluating a run writes into it: no run files by themselves (--force still clears them).
 EVALUATION_FILES = (EVALUATION, PARETO_REPORT, PREFERENCE_EVALUATION, FRONT, TRANSFER)
-RUN_FILES = (CONFIG, EPISODES, PARETO, CHECKPOINTS, POLICIES, TENSORBOARD, *EVALUATION_FILES)
+RUN_FILES = (CONFIG, EPISODES, PARETO, MACHINES, CHECKPOINTS, POLICIES, TENSORBOARD, *EVALUATION_FILES)
 
 
 class RunLockedError(ConfigError):

@@ -10,7 +10,8 @@ or the run's total. At each segment's end the episode rows are appended to
 evaluation (when due, through ``front_fn``) is appended to ``pareto.csv``, then the policy
 file and the checkpoint are written. Resuming drops any log rows after the checkpoint (a
 run killed between the writes), so no completed episode is lost or duplicated and the
-resumed run is the same, step for step, as one that never stopped.
+resumed run is the same, step for step, as one that never stopped (on the same machine:
+each process adds its machine to ``machines.csv``, :mod:`morlnav.runs.machine`).
 
 ``wall_seconds`` is the wall-clock time since the run began (across resumes), at the
 step that ended the episode, interpolated within its compiled chunk; it is the one column
@@ -37,7 +38,7 @@ from morlnav.agents import make_agent
 from morlnav.agents.base import Agent
 from morlnav.files import stale_temporaries
 from morlnav.runs import checkpoint as ckpt
-from morlnav.runs import logs, policy, rundir
+from morlnav.runs import logs, machine, policy, rundir
 from morlnav.runs.config import ConfigError, RunConfig, current_stage_digest, observation_size, params_of
 from morlnav.runs.policy import RunWarning
 from morlnav.sim.params import EnvParams
@@ -166,12 +167,14 @@ def _prepare_files(plan: rundir.Plan) -> None:
             stale.unlink()
         policy.prune_policies(run_dir, after=0)
         logs.start_log(run_dir / rundir.EPISODES, columns)
+        machine.start_machines(run_dir / rundir.MACHINES)
         (run_dir / rundir.PARETO).unlink(missing_ok=True)
         if cfg.train.pareto_every:
             logs.start_log(run_dir / rundir.PARETO, logs.PARETO_COLUMNS)
         return
     logs.truncate_log(run_dir / rundir.EPISODES, plan.done)
     logs.truncate_log(run_dir / rundir.PARETO, plan.done)
+    logs.truncate_log(run_dir / rundir.MACHINES, plan.done)  # processes whose episodes are trained again
     for stale in stale_temporaries(run_dir / rundir.CHECKPOINTS):  # left by a write that was killed
         stale.unlink()
     policy.prune_policies(run_dir, after=plan.done)
@@ -209,6 +212,7 @@ def train(cfg: RunConfig, run_dir: str | Path, *, resume: bool = False, force: b
         for note in plan.notes:
             warnings.warn(note, RunWarning, stacklevel=2)
         _prepare_files(plan)
+        machine.record_machine(run_dir / rundir.MACHINES, plan.done + 1)
         rundir.write_config(run_dir, cfg)  # only now: a request that fails earlier changes nothing
         _run_segments(trainer, run_dir, carries, plan.done, wall_before, progress, front_fn, progress_fn)
     return run_dir
