@@ -230,6 +230,7 @@ def test_cpuinfo_names_the_model_numbers_and_the_vector_extensions():
     machine = {"cpu": "AMD EPYC (family 25, model 17)", "features": "avx2 fma", "cores": 2, "device": "cpu",
                "jax": "0.10.2"}
     assert describe_machine(machine) == "AMD EPYC (family 25, model 17) [avx2 fma], 2 cores, cpu; jax 0.10.2"
+    assert describe_machine({**machine, "cores": 1}).endswith("[avx2 fma], 1 core, cpu; jax 0.10.2")
     plain = describe_machine({**machine, "features": "none"}, cores=False)
     assert plain == "AMD EPYC (family 25, model 17), cpu; jax 0.10.2"
 

@@ -69,7 +69,8 @@ def describe_machine(machine: dict, cores: bool = True) -> str:
     ``cores=False`` leaves the cores out (what decides the rounding: the experiment's workers
     run pinned to one core, a report beside them on all)."""
     features = f" [{machine['features']}]" if machine.get("features") not in (None, "", "none", "unknown") else ""
-    count = f", {machine['cores']} cores" if cores else ""
+    n = machine["cores"]
+    count = f", {n} core{'' if int(n) == 1 else 's'}" if cores else ""
     return f"{machine['cpu']}{features}{count}, {machine['device']}; jax {machine['jax']}"
 
 
