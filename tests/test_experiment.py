@@ -360,10 +360,7 @@ window.addEventListener("load", function () {
 def test_the_report_warns_when_cells_ran_on_different_machines():
     class Cell:  # what machines_note reads of a report's cell
         def __init__(self, trained, evaluated):
-            self._trained, self.evaluated_on = trained, evaluated
-
-        def trained_on(self):
-            return self._trained
+            self.trained_on, self.evaluated_on = trained, evaluated
 
     a = {"cpu": "A", "features": "avx2", "cores": 1, "device": "cpu", "jax": "1"}
     b, c = {**a, "cpu": "B"}, {**a, "features": "avx2 avx512f"}

@@ -111,6 +111,8 @@ class _CellResults:
             weights = NAMED_PREFERENCES["balanced"] if self.cfg.multi_objective else None
             self.transfer = cached(run_dir, record, TRANSFER, {**key, "robot": "burger"},
                                    lambda: evaluate_transfer_run(run_dir, episodes, weights=weights))
+        # the machine of each stretch of the cell's episodes (morlnav.runs.machine.trained_on)
+        self.trained_on = trained_on(read_machines(run_dir / MACHINES), self.done)
         self.preferences, self.front = {}, None
         if self.cfg.multi_objective:
             others = [p for p in COMPARE_PREFERENCES if p != "balanced"]
@@ -147,10 +149,6 @@ class _CellResults:
     @property
     def steps_per_seed(self) -> float:
         return self.env_steps / max(len(self.record.get("total_steps", [])), 1)
-
-    def trained_on(self) -> list[tuple[int, int, dict | None]]:
-        """The machine of each stretch of the cell's episodes (:func:`morlnav.runs.machine.trained_on`)."""
-        return trained_on(read_machines(self.dir / MACHINES), self.done)
 
     @property
     def evaluated_on(self) -> dict | None:
@@ -361,7 +359,7 @@ def _stretches(stretches: list[tuple[int, int, dict | None]]) -> str:
 def machines_note(cells: list[_CellResults]) -> str | None:
     """A warning when the cells were trained or evaluated on more than one recorded machine
     (told apart by what decides the rounding: not by the cores they were given)."""
-    machines = [m for c in cells for _, _, m in c.trained_on()] + [c.evaluated_on for c in cells]
+    machines = [m for c in cells for _, _, m in c.trained_on] + [c.evaluated_on for c in cells]
     seen = {describe_machine(m, cores=False) for m in machines if m is not None}
     if len(seen) < 2:
         return None
@@ -371,7 +369,7 @@ def machines_note(cells: list[_CellResults]) -> str | None:
 
 
 def _machines_table(cells: list[_CellResults], report_machine: str) -> Table:
-    rows = [[c.name, _stretches(c.trained_on()), _machine(c.evaluated_on)] for c in cells]
+    rows = [[c.name, _stretches(c.trained_on), _machine(c.evaluated_on)] for c in cells]
     return Table("Machines", ["cell", "trained on", "evaluated on"], rows, "machines",
                  "The CPU (with the vector extensions XLA compiles for), the cores the process could use, the "
                  f"device and jax, from each run's machines.csv and evaluation; this report ran on {report_machine}.",
@@ -469,8 +467,8 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     sections.append(Section("Evaluation on the suite").add(_suite_table(cells, episodes, transfer))
                     .add(_pooled_table(pooled)))
     sections.append(Section("Training cost").add(_wallclock_table(cells)))
-    report_machine = describe_machine(this_machine())
-    machines = Section("Machines").add(_machines_table(cells, report_machine))
+    report_machine = this_machine()
+    machines = Section("Machines").add(_machines_table(cells, describe_machine(report_machine)))
     if (note := machines_note(cells)) is not None:
         machines.add(note)
     sections.append(machines)
@@ -491,14 +489,14 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     if len(trained) < len(exp.cells):
         intro.append("Not trained yet: " + ", ".join(c.name for c in exp.cells if c not in trained) + ".")
     paths = write_document(out, title, intro, sections, f"{title}: tables ({when})")
-    paths.append(write_json({"experiment": exp.name, "episodes": episodes, "machine": this_machine(),
+    paths.append(write_json({"experiment": exp.name, "episodes": episodes, "machine": report_machine,
                              "findings": found,
                              "pooled_success": pooled, "claims": claims,
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),
                                                 "trained_on": [{"first": a, "last": b, "machine": m}
-                                                               for a, b, m in c.trained_on()],
+                                                               for a, b, m in c.trained_on],
                                                 "evaluated_on": c.evaluated_on,
                                                 "stability": stability(c.run),
                                                 "suite": c.eval["across_seeds"],

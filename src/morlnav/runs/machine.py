@@ -79,13 +79,12 @@ def start_machines(path: Path) -> None:
     write_csv(path, MACHINE_COLUMNS, [], durable=True)
 
 
-def record_machine(path: Path, first_episode: int, machine: dict | None = None) -> None:
-    """Append the row of a training process that starts at ``first_episode`` (this machine
-    unless ``machine`` is given); a run older than this file gets its header first."""
-    machine = this_machine() if machine is None else machine
+def record_machine(path: Path, first_episode: int) -> None:
+    """Append this process's row: a training process that starts at ``first_episode``; a run
+    older than this file gets its header first."""
     if not path.exists():
         start_machines(path)
-    row = {"episode": first_episode, **machine}
+    row = {"episode": first_episode, **this_machine()}
     append_csv(path, [[str(row[c]) for c in MACHINE_COLUMNS]])
 
 
