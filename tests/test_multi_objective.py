@@ -295,7 +295,9 @@ def test_config_inherits_the_base_algorithm_and_checks_mo_settings():
     td3 = build_config("td3", "B", preset="tuned")
     assert cfg.agent.critic_loss == td3.agent.critic_loss == "mse" and cfg.agent.exploration == "gaussian"
     assert cfg.train.pareto_every == 100 and cfg.agent.relabel_weights == 2
-    assert (cfg.agent.lr, td3.agent.lr) == (0.0003, 0.001)  # the mo-td3 section overrides what it inherits
+    assert cfg.agent.lr == td3.agent.lr == 0.0003
+    envelope, dqn = (build_config(a, "B", preset="tuned") for a in ("envelope-dqn", "dqn"))
+    assert (envelope.agent.lr, dqn.agent.lr) == (0.0001, 0.0003)  # a section overrides what it inherits
     assert build_config("envelope-dqn", "B").agent.double_dqn is True  # from the dqn section
     cfg = build_config("mo-ddpg", "B", settings={"agent.component_scale": [1, 2, 1, 1]})
     assert cfg.agent.component_scale == (1.0, 2.0, 1.0, 1.0)

@@ -33,6 +33,10 @@ ddpg:
     noise_sigma: 0.2
 td3:
   agent:
+    # 3e-4, not 1e-3 (2026-12-22, 5 seeds x 4000 episodes on each stage, one machine):
+    # suite success 92.8% against 89.6% on B and 91.0% against 88.0% on A, fewer collisions
+    # and less steering on both (BENCHMARKS.md). MO-TD3 has had it since 2026-12-21.
+    lr: 0.0003
     tau: 0.005
     critic_loss: mse
     exploration: gaussian
@@ -44,9 +48,9 @@ td3:
 mo-td3:
   agent:
     relabel_weights: 2
-    # 3e-4, not TD3's 1e-3 (2026-12-21, B, 5 seeds x 4000 episodes): hypervolume 0.77 against
-    # 0.72, the safety sweep's collisions falling 11.2% -> 4.4-4.8% (Spearman -0.90 against
-    # -0.03), smoothness |dw| 0.43 against 0.66-0.73 rad/s (BENCHMARKS.md); A not measured yet.
+    # 3e-4 (now TD3's too; before, TD3's 1e-3): 2026-12-21, B, 5 seeds x 4000 episodes:
+    # hypervolume 0.77 against 0.72, the safety sweep's collisions falling 11.2% -> 4.4-4.8%
+    # (Spearman -0.90 against -0.03), smoothness |dw| 0.43 against 0.66-0.73 rad/s; A likewise.
     lr: 0.0003
   train:
     pareto_every: 100

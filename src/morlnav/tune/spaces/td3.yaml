@@ -1,5 +1,5 @@
 # TD3's search space for `morlnav tune --algo td3` (around the tuned preset; docs/TUNING.md).
-agent.lr: {low: 3.0e-4, high: 3.0e-3, log: true}
+agent.lr: {low: 1.0e-4, high: 3.0e-3, log: true}
 agent.tau: {low: 0.002, high: 0.02, log: true}
 agent.noise_sigma: {low: 0.05, high: 0.4}
 agent.gamma: {choices: [0.98, 0.99, 0.995]}
