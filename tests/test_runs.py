@@ -25,7 +25,8 @@ from morlnav.evaluate.compare import write_compare_csv
 from morlnav.runs import CheckpointError, RunWarning, load_policy, read_config
 from morlnav.runs import checkpoint as ckpt
 from morlnav.runs.machine import _cpuinfo, describe_machine, read_machines, this_machine, trained_on
-from morlnav.runs.policy import read_policy
+from morlnav.runs.policy import agent_states_from_checkpoint, read_policy
+from morlnav.runs.rundir import existing_run_files
 from morlnav.train.runner import Trainer
 
 LEGACY = Path(__file__).parent / "fixtures" / "legacy_runs"
@@ -117,6 +118,22 @@ def test_missing_or_corrupt_policy_file_falls_back_to_the_checkpoint_saying_so(t
         else:
             assert res.exit_code == 0, res.output
             assert json.loads((copy / "e.json").read_text())["run"]["episodes_trained"] == 2
+
+
+def test_agent_states_from_a_checkpoint_hold_the_critics_and_the_policy_file_s_parameters(tiny_runs):
+    _, run = tiny_runs["mo-ddpg"]
+    cfg, agent, states = agent_states_from_checkpoint(run)
+    assert cfg.episodes == 4 and agent.name == "mo-ddpg"
+    q = jax.tree_util.tree_leaves(states.critic)[0]
+    assert q.shape[0] == 2  # the seed axis: the critic of each trained seed, for diagnosis
+    _, _, from_file = load_policy(run)
+    for a, b in zip(jax.tree_util.tree_leaves(jax.vmap(agent.policy_params)(states)),
+                    jax.tree_util.tree_leaves(from_file), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(CheckpointError, match="no checkpoint in"):
+        agent_states_from_checkpoint(run / "policies", cfg)
+    # what a run directory holds, in RUN_FILES's order (the demo's "run:" line lists these)
+    assert existing_run_files(run)[:5] == ["config.yaml", "episodes.csv", "machines.csv", "checkpoints", "policies"]
 
 
 def test_a_corrupt_policy_file_with_no_checkpoint_is_an_error(tiny_runs, tmp_path):

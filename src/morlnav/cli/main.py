@@ -709,7 +709,10 @@ def demo(
     console.print(format_table(summary))
     figures = api.plot_runs([run_dir], fig_dir, window=50)  # a short run: points every 50 episodes
     video, _ = api.render_run(run_dir, out / "episodes.gif", 3)
-    console.print(f"run:        {escape(str(run_dir))} (config.yaml, episodes.csv, tb/, checkpoints/, policies/)")
+    from morlnav.runs.rundir import existing_run_files
+
+    files = ", ".join(n + ("/" if (run_dir / n).is_dir() else "") for n in existing_run_files(run_dir))
+    console.print(f"run:        {escape(str(run_dir))} ({escape(files)})")
     console.print(f"evaluation: {escape(str(out / 'eval.json'))}")
     console.print(f"figures:    {escape(str(fig_dir))} ({len(figures)} files)")
     console.print(f"video:      {escape(str(video))}")

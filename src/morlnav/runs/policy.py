@@ -136,9 +136,12 @@ def read_policy(path: Path, sha256: str | None = None):
     return cfg, agent, params
 
 
-def policy_from_checkpoint(run_dir: Path, cfg: RunConfig, record: dict[str, Any] | None = None):
-    """``(cfg, agent, policy_params)`` from a checkpoint (the newest, or ``record``'s): the
-    agent states lead the carry, whatever its layout, so only they are read."""
+def agent_states_from_checkpoint(run_dir: str | Path, cfg: RunConfig | None = None,
+                                 record: dict[str, Any] | None = None):
+    """``(cfg, agent, states)`` from a checkpoint (the newest, or ``record``'s): the whole agent
+    state of every seed (leading seed axis; critics and targets too, for diagnosis), each
+    seed's episode fields those of its first environment. ``cfg`` defaults to the run's."""
+    cfg = read_config(Path(run_dir)) if cfg is None else cfg
     ckpt_dir = Path(run_dir) / "checkpoints"
     record = ckpt.latest(ckpt_dir) if record is None else record
     if record is None:
@@ -151,6 +154,13 @@ def policy_from_checkpoint(run_dir: Path, cfg: RunConfig, record: dict[str, Any]
     state = jax.tree.map(jnp.asarray, state)
     if cfg.train.num_envs > 1:  # the environment axis follows the seed axis
         state = first_env_state(agent, state, axis=1)
+    return cfg, agent, state
+
+
+def policy_from_checkpoint(run_dir: Path, cfg: RunConfig, record: dict[str, Any] | None = None):
+    """``(cfg, agent, policy_params)`` from a checkpoint (the newest, or ``record``'s): the
+    agent states lead the carry, whatever its layout, so only they are read."""
+    cfg, agent, state = agent_states_from_checkpoint(run_dir, cfg, record)
     return cfg, agent, jax.vmap(agent.policy_params)(state)
 
 

@@ -164,8 +164,9 @@ def _stored_comparable(stored: RunConfig, cfg: RunConfig) -> dict[str, Any]:
     return d
 
 
-def _existing_files(run_dir: Path) -> list[str]:
-    return [name for name in RUN_FILES if (run_dir / name).exists()]
+def existing_run_files(run_dir: str | Path) -> list[str]:
+    """The names of :data:`RUN_FILES` present in ``run_dir``, in that order."""
+    return [name for name in RUN_FILES if (Path(run_dir) / name).exists()]
 
 
 def plan_run(run_dir: str | Path, cfg: RunConfig, *, resume: bool = False, force: bool = False) -> Plan:
@@ -184,11 +185,11 @@ def plan_run(run_dir: str | Path, cfg: RunConfig, *, resume: bool = False, force
     check_writable(run_dir)
     has_config = (run_dir / CONFIG).exists()
     if force:
-        return Plan(run_dir, cfg, "replace" if _existing_files(run_dir) else "new")
+        return Plan(run_dir, cfg, "replace" if existing_run_files(run_dir) else "new")
     if not has_config:
         if resume:
             raise ConfigError(f"{run_dir} has no config.yaml to resume (no run there); start one without --resume")
-        found = [n for n in _existing_files(run_dir) if n not in EVALUATION_FILES]
+        found = [n for n in existing_run_files(run_dir) if n not in EVALUATION_FILES]
         if found:
             raise ConfigError(f"{run_dir} holds run files ({', '.join(found)}) but no config.yaml; "
                               "use --force to replace them")
