@@ -98,7 +98,7 @@ def run_bias(run: str, episodes: int, points: int) -> list[dict]:
         safety_of = {name: bias[i][mask[..., None] & played][:, SAFETY]
                      for name, mask in (("collided", collided), ("succeeded", outcome[i] == SUCCESS))}
         rows.append({"safety_weight": float(w[SAFETY]), "collisions": float(collided.mean()),
-                     "timeouts": float((outcome[i] == TIMEOUT).mean()), "steps": len(b), "bias": b.mean(axis=0),
+                     "timeouts": float((outcome[i] == TIMEOUT).mean()), "bias": b.mean(axis=0),
                      **{f"safety_bias_{k}": float(v.mean()) if len(v) else float("nan") for k, v in safety_of.items()},
                      "utility_bias": float((b @ w).mean()),
                      # per seed: the safety bias over its ended episodes' steps, and its collisions
