@@ -27,10 +27,9 @@ import numpy as np
 
 from morlnav.agents.networks import actor_apply, critic_apply, with_weights
 from morlnav.agents.preferences import safety_sweep
-from morlnav.evaluate.suite import suite_keys
+from morlnav.evaluate.suite import scan_episode, suite_keys
 from morlnav.runs import env_params
 from morlnav.runs.policy import agent_states_from_checkpoint
-from morlnav.sim import core
 from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, SUCCESS, TIMEOUT
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -57,23 +56,15 @@ def discounted_returns(rewards, alive, gamma: float):
 def episode_bias(params, actor, critic, w, key, gamma: float, scale):
     """One greedy suite episode at preference ``w``: per step the critic's prediction and the
     return that followed (raw units), whether the step was played, and the outcome."""
-    k_reset, k_noise = jax.random.split(key)
-    obs, state = core.reset(k_reset, params)
+    def act(actor, obs):
+        return actor_apply(actor, with_weights(obs, w))
 
-    def body(carry, t):
-        obs, state, done, outcome = carry
-        x = with_weights(obs, w)
-        action = actor_apply(actor, x)
-        q = critic_apply(critic, x, action) / scale
-        obs2, state2, _, terminated, truncated, info = core.step(jax.random.fold_in(k_noise, t), state, action, params)
-        step = (q, info["reward_components"], ~done)
-        new = (obs2, state2, done | terminated | truncated, jnp.where(done, outcome, info["outcome"]))
-        return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), step
+    def predicted(obs, action, info):
+        return critic_apply(critic, with_weights(obs, w), action) / scale, info["reward_components"]
 
-    init = (obs, state, jnp.array(False), jnp.int32(0))
-    (_, _, _, outcome), (q, r, alive) = jax.lax.scan(body, init, jnp.arange(params.timeout_steps, dtype=jnp.uint32))
+    metrics, ((q, r), alive) = scan_episode(params, act, actor, key, trace=predicted)
     g = discounted_returns(jnp.where(alive[:, None], r, 0.0), alive.astype(jnp.float32), gamma)
-    return q - g, alive, outcome
+    return q - g, alive, metrics["outcome"]
 
 
 def run_bias(run: str, episodes: int, points: int) -> list[dict]:

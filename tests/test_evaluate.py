@@ -243,6 +243,25 @@ def test_suite_matches_a_step_by_step_replay(noisy):
     assert ep["smoothness"][2, 2] == pytest.approx(dw / (t + 1), rel=1e-4)
 
 
+def test_a_traced_episode_records_what_it_played(noisy):
+    """``scan_episode`` with a trace: the same metrics as the suite's, its played steps as many
+    as the episode's, and the traced rewards and actions those of the played steps."""
+    params, pp, ep = noisy
+    p = jax.tree.map(lambda x: x[2], pp)
+    key = suite.suite_keys(params, 5)[2]
+    metrics, ((r, a), played) = jax.jit(lambda k: suite.scan_episode(
+        params, policy, p, k, trace=lambda obs, action, info: (info["reward_components"], action)))(key)
+    for k in suite.EPISODE_FIELDS:
+        np.testing.assert_array_equal(metrics[k], ep[k][2, 2])
+    assert played.shape == (params.timeout_steps,) and r.shape == (params.timeout_steps, 4)
+    n = int(ep["steps"][2, 2])
+    np.testing.assert_array_equal(np.asarray(played), np.arange(params.timeout_steps) < n)
+    for j, c in enumerate(suite.OBJECTIVES):
+        assert float(r[:n, j].sum()) == pytest.approx(float(ep[f"return_{c}"][2, 2]), rel=1e-4, abs=1e-3)
+    obs0, _ = core.reset(jax.random.split(key)[0], params)
+    np.testing.assert_allclose(np.asarray(a[0]), np.asarray(policy(p, obs0)), rtol=1e-6)
+
+
 # ----------------------------------------------------------------------------- statistics
 
 

@@ -163,8 +163,12 @@ def episode_metrics(params: EnvParams, state: core.EnvState, stats, motion: Moti
     return out
 
 
-def _episode(params: EnvParams, apply_fn, policy_params, key):
-    """One greedy episode, scanned for ``timeout_steps`` steps; returns its metrics."""
+def scan_episode(params: EnvParams, apply_fn, policy_params, key, trace: Callable | None = None):
+    """One greedy episode from ``key``, scanned for ``timeout_steps`` steps; returns its metrics.
+
+    With ``trace(obs, action, info)`` it returns ``(metrics, (per_step, played))``: what
+    ``trace`` gave at every step, stacked on a leading time axis, and whether the episode was
+    still running at that step (the steps after its end are frozen copies, not played)."""
     k_reset, k_noise = jax.random.split(key)
     obs, state = core.reset(k_reset, params)
     stats = start_stats(core.reset_info(params, state)["min_obstacle_dist"])  # the start counts
@@ -176,18 +180,20 @@ def _episode(params: EnvParams, apply_fn, policy_params, key):
             jax.random.fold_in(k_noise, t), state, action, params)
         new = (obs2, state2, add_step(stats, reward, info, state.pos, state2.pos), add_motion(motion, info),
                done | terminated | truncated, info["outcome"])
+        recorded = None if trace is None else (trace(obs, action, info), ~done)
         # Freeze finished episodes: stepping past the end is undefined.
-        return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), None
+        return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), recorded
 
     init = (obs, state, stats, start_motion(), jnp.array(False), jnp.int32(0))
-    (_, state, stats, motion, _, outcome), _ = jax.lax.scan(
+    (_, state, stats, motion, _, outcome), recorded = jax.lax.scan(
         body, init, jnp.arange(params.timeout_steps, dtype=jnp.uint32))
-    return episode_metrics(params, state, stats, motion, outcome)
+    metrics = episode_metrics(params, state, stats, motion, outcome)
+    return metrics if trace is None else (metrics, recorded)
 
 
 @functools.partial(jax.jit, static_argnames=("apply_fn",))
 def _run_batch(params: EnvParams, policy_params, keys, apply_fn):
-    per_episode = jax.vmap(lambda pp, k: _episode(params, apply_fn, pp, k), in_axes=(None, 0))
+    per_episode = jax.vmap(lambda pp, k: scan_episode(params, apply_fn, pp, k), in_axes=(None, 0))
     return jax.vmap(per_episode, in_axes=(0, None))(policy_params, keys)
 
 
