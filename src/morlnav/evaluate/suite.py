@@ -17,7 +17,9 @@ timeout), one ``jit``. An episode that has ended is frozen (its state and accumu
 no longer change). The policy is used as given: pass a greedy, noise-free one. Any other
 policy (a callable, a Stable-Baselines3 model) plays the same episodes, one Gymnasium step at
 a time, with :func:`morlnav.evaluate.external.evaluate_policy`: it reuses :func:`start_motion`,
-:func:`add_motion` and :func:`episode_metrics`, the pieces of the episode below.
+:func:`add_motion` and :func:`episode_metrics`, the pieces of the episode below. One episode
+alone is :func:`scan_episode`, which can also record a value per step (a critic's
+prediction, the reward's components) for analyses that need more than the metrics.
 
 **The summary.** :func:`summarize` gives per-seed metrics, then their mean over seeds and
 a 95% Student-t confidence interval of that mean. SPL follows Anderson et al. (2018),
