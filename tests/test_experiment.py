@@ -195,6 +195,25 @@ def test_a_finished_grid_trains_nothing(local_grid):
     assert [(p.stat().st_mtime_ns, p.read_bytes()) for p in csvs] == before
 
 
+def test_cells_trained_apart_are_reported_together(local_grid, tmp_path):
+    """EXPERIMENTS.md's recipe: cell folders copied into a new folder, the spec holding them all
+    run there with --force: both found finished, nothing retrained, the grid recorded."""
+    root, spec, _ = local_grid
+    out = tmp_path / "together"
+    out.mkdir()
+    for name in ("dqn_empty_tuned", "td3_empty_tuned"):
+        subprocess.run(["cp", "-r", str(root / "out" / name), str(out / name)], check=True)
+    csvs = sorted(out.glob("*/episodes.csv"))
+    before = [p.read_bytes() for p in csvs]
+    refused = runner.invoke(app, ["experiment", str(spec), "--out", str(out)])
+    assert refused.exit_code == 2 and "holds files but no experiment.yaml" in refused.output
+    together = cli("experiment", spec, "--out", out, "--force", "--workers", "1")
+    assert together.returncode == 0, together.stderr + together.stdout
+    assert "0 trained now, 2 finished earlier" in together.stdout and "started" not in together.stdout
+    assert [p.read_bytes() for p in csvs] == before
+    assert [c.name for c in read_experiment(out).cells] == ["dqn_empty_tuned", "td3_empty_tuned"]
+
+
 def test_another_grid_in_the_folder_is_refused_unless_force(local_grid, tmp_path, direct):
     root, spec, _ = local_grid
     out = tmp_path / "out"
