@@ -59,7 +59,7 @@ def episode_bias(params, actor, critic, w, key, gamma: float, scale):
     def act(actor, obs):
         return actor_apply(actor, with_weights(obs, w))
 
-    def predicted(obs, action, info):
+    def predicted(obs, action, info, _state):
         return critic_apply(critic, with_weights(obs, w), action) / scale, info["reward_components"]
 
     metrics, ((q, r), alive) = scan_episode(params, act, actor, key, trace=predicted)

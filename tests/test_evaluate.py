@@ -249,8 +249,10 @@ def test_a_traced_episode_records_what_it_played(noisy):
     params, pp, ep = noisy
     p = jax.tree.map(lambda x: x[2], pp)
     key = suite.suite_keys(params, 5)[2]
-    metrics, ((r, a), played) = jax.jit(lambda k: suite.scan_episode(
-        params, policy, p, k, trace=lambda obs, action, info: (info["reward_components"], action)))(key)
+    def trace(obs, action, info, state):
+        return info["reward_components"], action, state.pos
+
+    metrics, ((r, a, pos), played) = jax.jit(lambda k: suite.scan_episode(params, policy, p, k, trace=trace))(key)
     for k in suite.EPISODE_FIELDS:
         np.testing.assert_array_equal(metrics[k], ep[k][2, 2])
     assert played.shape == (params.timeout_steps,) and r.shape == (params.timeout_steps, 4)
@@ -260,6 +262,12 @@ def test_a_traced_episode_records_what_it_played(noisy):
         assert float(r[:n, j].sum()) == pytest.approx(float(ep[f"return_{c}"][2, 2]), rel=1e-4, abs=1e-3)
     obs0, _ = core.reset(jax.random.split(key)[0], params)
     np.testing.assert_allclose(np.asarray(a[0]), np.asarray(policy(p, obs0)), rtol=1e-6)
+    # the state each action was taken in: the reset's first, then the state its step led to
+    k_reset, k_noise = jax.random.split(key)
+    _, state0 = core.reset(k_reset, params)
+    state1 = core.step(jax.random.fold_in(k_noise, 0), state0, a[0], params)[1]
+    np.testing.assert_array_equal(np.asarray(pos[0]), np.asarray(state0.pos))
+    np.testing.assert_allclose(np.asarray(pos[1]), np.asarray(state1.pos), rtol=1e-6)
 
 
 # ----------------------------------------------------------------------------- statistics

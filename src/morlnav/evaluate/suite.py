@@ -168,8 +168,9 @@ def episode_metrics(params: EnvParams, state: core.EnvState, stats, motion: Moti
 def scan_episode(params: EnvParams, apply_fn, policy_params, key, trace: Callable | None = None):
     """One greedy episode from ``key``, scanned for ``timeout_steps`` steps; returns its metrics.
 
-    With ``trace(obs, action, info)`` it returns ``(metrics, (per_step, played))``: what
-    ``trace`` gave at every step, stacked on a leading time axis, and whether the episode was
+    With ``trace(obs, action, info, state)`` it returns ``(metrics, (per_step, played))``: what
+    ``trace`` gave at every step (``state`` is the one ``action`` was taken in, ``info`` the
+    simulator's of that step), stacked on a leading time axis, and whether the episode was
     still running at that step (the steps after its end are frozen copies, not played)."""
     k_reset, k_noise = jax.random.split(key)
     obs, state = core.reset(k_reset, params)
@@ -182,7 +183,7 @@ def scan_episode(params: EnvParams, apply_fn, policy_params, key, trace: Callabl
             jax.random.fold_in(k_noise, t), state, action, params)
         new = (obs2, state2, add_step(stats, reward, info, state.pos, state2.pos), add_motion(motion, info),
                done | terminated | truncated, info["outcome"])
-        recorded = None if trace is None else (trace(obs, action, info), ~done)
+        recorded = None if trace is None else (trace(obs, action, info, state), ~done)
         # Freeze finished episodes: stepping past the end is undefined.
         return jax.tree.map(lambda n, o: jnp.where(~done, n, o), new, carry), recorded
 
