@@ -131,9 +131,9 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--horizon", type=int, default=30, help="control steps each escape sequence is played for")
     a = ap.parse_args()
-    head = "  ".join(f"{f'k={k}':>6}" for k in BEFORE)
-    print(f"{'run':<26} {'preference':<13} {'mover coll.':>11} {'mover v>0.22':>12} {'mover closed more':>17} "
-          f"{'robot not closing':>17} {'robot standing':>14} {'median mover v':>14}   escapable k steps before: {head}")
+    head = " ".join(f"{f'k={k}':>5}" for k in BEFORE)
+    print(f"{'run':<32} {'preference':<13} {'mover collisions':>16} {'mover v>0.22':>12} {'mover closed more':>17} "
+          f"{'robot not closing':>17} {'robot standing':>14} {'median mover v':>14} | escapable k steps before: {head}")
     for run in a.runs:
         cfg, agent, policy_params, params = policy_on_stage(run)
         keys = suite_keys(params, a.episodes)
@@ -143,12 +143,12 @@ def main() -> None:
             r = analyse(params, *traced_suite(params, agent.greedy, pp, keys), horizon=a.horizon)
             label = "/".join(Path(run).parts[-2:])
             if r["collisions"] == 0:
-                print(f"{label:<26} {name:<13} {0:>11} of {r['episodes']}", flush=True)
+                print(f"{label:<32} {name:<13} {0:>7} of {r['episodes']}", flush=True)
                 continue
-            esc = "  ".join(f"{r['escapable'][k][0]:>6.0%}" for k in BEFORE)
-            print(f"{label:<26} {name:<13} {r['collisions']:>5} of {r['episodes']:<4} {r['mover_faster']:>12.0%} "
-                  f"{r['mover_closed_more']:>17.0%} {r['robot_not_closing']:>17.0%} "
-                  f"{np.median(r['mover_speed']):>12.3f}     {'':>26}{esc}", flush=True)
+            esc = " ".join(f"{r['escapable'][k][0]:>5.0%}" for k in BEFORE)
+            print(f"{label:<32} {name:<13} {r['collisions']:>7} of {r['episodes']:<5} {r['mover_faster']:>12.0%} "
+                  f"{r['mover_closed_more']:>17.0%} {r['robot_not_closing']:>17.0%} {r['robot_standing']:>14.0%} "
+                  f"{np.median(r['mover_speed']):>14.3f} | {'':>25}{esc}", flush=True)
 
 
 if __name__ == "__main__":
