@@ -245,7 +245,8 @@ def test_suite_matches_a_step_by_step_replay(noisy):
 
 def test_a_traced_episode_records_what_it_played(noisy):
     """``scan_episode`` with a trace: the same metrics as the suite's, its played steps as many
-    as the episode's, and the traced rewards and actions those of the played steps."""
+    as the episode's, the traced rewards and actions those of the played steps, and the traced
+    states those the actions were taken in."""
     params, pp, ep = noisy
     p = jax.tree.map(lambda x: x[2], pp)
     key = suite.suite_keys(params, 5)[2]
@@ -260,11 +261,10 @@ def test_a_traced_episode_records_what_it_played(noisy):
     np.testing.assert_array_equal(np.asarray(played), np.arange(params.timeout_steps) < n)
     for j, c in enumerate(suite.OBJECTIVES):
         assert float(r[:n, j].sum()) == pytest.approx(float(ep[f"return_{c}"][2, 2]), rel=1e-4, abs=1e-3)
-    obs0, _ = core.reset(jax.random.split(key)[0], params)
+    k_reset, k_noise = jax.random.split(key)
+    obs0, state0 = core.reset(k_reset, params)
     np.testing.assert_allclose(np.asarray(a[0]), np.asarray(policy(p, obs0)), rtol=1e-6)
     # the state each action was taken in: the reset's first, then the state its step led to
-    k_reset, k_noise = jax.random.split(key)
-    _, state0 = core.reset(k_reset, params)
     state1 = core.step(jax.random.fold_in(k_noise, 0), state0, a[0], params)[1]
     np.testing.assert_array_equal(np.asarray(pos[0]), np.asarray(state0.pos))
     np.testing.assert_allclose(np.asarray(pos[1]), np.asarray(state1.pos), rtol=1e-6)
