@@ -36,12 +36,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from morlnav.agents.base import with_preference
+from morlnav.agents.preferences import NAMED_PREFERENCES
 from morlnav.evaluate.run import policy_on_stage
 from morlnav.evaluate.suite import scan_episode, suite_keys
 from morlnav.sim import core
-from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL, SUCCESS
+from morlnav.sim.outcomes import COLLISION_OBSTACLE, COLLISION_WALL
 
-PREFERENCES = {"safety-heavy": (0.1, 0.7, 0.1, 0.1), "balanced": (0.25,) * 4}
+PREFERENCES = {"safety-heavy": NAMED_PREFERENCES["safety"], "balanced": NAMED_PREFERENCES["balanced"]}
 BEFORE = (1, 2, 3, 5, 10, 20)  # control steps before the fatal one
 ROBOT_MAX_SPEED = 0.22  # m/s
 
@@ -97,7 +98,8 @@ def closing_speeds(params, state, speed):
 
 def analyse(params, outcome, steps, states, speed, horizon: int) -> dict:
     """The statistics of the module's docstring over the episodes that collided with a mover."""
-    outcome, steps = np.asarray(outcome), np.asarray(steps)
+    outcome, steps, speed = np.asarray(outcome), np.asarray(steps), np.asarray(speed)
+    states = jax.tree.map(np.asarray, states)  # to the host once; each pick below indexes it
     seed, ep = np.nonzero(outcome == COLLISION_OBSTACLE)
     n_played = outcome.size
     if len(seed) == 0:
@@ -105,10 +107,10 @@ def analyse(params, outcome, steps, states, speed, horizon: int) -> dict:
     fatal = steps[seed, ep] - 1  # the step whose action collided
 
     def pick(t):
-        return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[seed, ep, t]), states)
+        return jax.tree.map(lambda x: jnp.asarray(x[seed, ep, t]), states)
 
     mover_speed, robot_close, mover_close = (np.asarray(x) for x in jax.vmap(
-        lambda s, v: closing_speeds(params, s, v))(pick(fatal), jnp.asarray(np.asarray(speed)[seed, ep, fatal])))
+        lambda s, v: closing_speeds(params, s, v))(pick(fatal), jnp.asarray(speed[seed, ep, fatal])))
     seqs = jnp.asarray(action_sequences(horizon))
     any_escape = jax.jit(jax.vmap(lambda s: jnp.any(~jax.vmap(lambda a: collides(params, s, a))(seqs))))
     escapable = {}
@@ -116,13 +118,12 @@ def analyse(params, outcome, steps, states, speed, horizon: int) -> dict:
         ok = fatal - (k - 1) >= 0
         t = np.where(ok, fatal - (k - 1), 0)
         esc = np.asarray(any_escape(pick(t)))
-        escapable[k] = (float(esc[ok].mean()) if ok.any() else float("nan"), int(ok.sum()))
+        escapable[k] = float(esc[ok].mean()) if ok.any() else float("nan")
     return {"episodes": n_played, "collisions": len(seed), "mover_speed": mover_speed,
             "mover_faster": float(np.mean(mover_speed > ROBOT_MAX_SPEED)),
             "mover_closed_more": float(np.mean(mover_close > robot_close)),
             "robot_not_closing": float(np.mean(robot_close <= 0.01)),
-            "robot_standing": float(np.mean(np.asarray(speed)[seed, ep, fatal] <= 0.02)), "escapable": escapable,
-            "success": float(np.mean(outcome == SUCCESS))}
+            "robot_standing": float(np.mean(speed[seed, ep, fatal] <= 0.02)), "escapable": escapable}
 
 
 def main() -> None:
@@ -145,7 +146,7 @@ def main() -> None:
             if r["collisions"] == 0:
                 print(f"{label:<32} {name:<13} {0:>7} of {r['episodes']}", flush=True)
                 continue
-            esc = " ".join(f"{r['escapable'][k][0]:>5.0%}" for k in BEFORE)
+            esc = " ".join(f"{r['escapable'][k]:>5.0%}" for k in BEFORE)
             print(f"{label:<32} {name:<13} {r['collisions']:>7} of {r['episodes']:<5} {r['mover_faster']:>12.0%} "
                   f"{r['mover_closed_more']:>17.0%} {r['robot_not_closing']:>17.0%} {r['robot_standing']:>14.0%} "
                   f"{np.median(r['mover_speed']):>14.3f} | {'':>25}{esc}", flush=True)
