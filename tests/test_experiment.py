@@ -202,7 +202,7 @@ def test_cells_trained_apart_are_reported_together(local_grid, tmp_path):
     out = tmp_path / "together"
     out.mkdir()
     for name in ("dqn_empty_tuned", "td3_empty_tuned"):
-        subprocess.run(["cp", "-r", str(root / "out" / name), str(out / name)], check=True)
+        shutil.copytree(root / "out" / name, out / name)
     csvs = sorted(out.glob("*/episodes.csv"))
     before = [p.read_bytes() for p in csvs]
     refused = runner.invoke(app, ["experiment", str(spec), "--out", str(out)])
@@ -217,7 +217,7 @@ def test_cells_trained_apart_are_reported_together(local_grid, tmp_path):
 def test_another_grid_in_the_folder_is_refused_unless_force(local_grid, tmp_path, direct):
     root, spec, _ = local_grid
     out = tmp_path / "out"
-    subprocess.run(["cp", "-r", str(root / "out"), str(out)], check=True)
+    shutil.copytree(root / "out", out)
     changed = tiny_spec(tmp_path / "changed.yaml", overrides=[{"algorithm": "td3", "settings": {"agent.tau": 0.01}}])
     result = runner.invoke(app, ["experiment", str(changed), "--out", str(out)])
     assert result.exit_code == 2
@@ -397,7 +397,7 @@ def report(tmp_path_factory, local_grid):
     kept), then its report."""
     root = tmp_path_factory.mktemp("report")
     out = root / "out"
-    subprocess.run(["cp", "-r", str(local_grid[0] / "out"), str(out)], check=True)
+    shutil.copytree(local_grid[0] / "out", out)
     spec = tiny_spec(root / "grid.yaml", algorithms=["dqn", "td3", "mo-td3"])
     done = cli("experiment", spec, "--out", out, "--force", "--report")
     assert done.returncode == 0, done.stderr + done.stdout
