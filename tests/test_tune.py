@@ -18,7 +18,16 @@ from morlnav.cli.main import app
 from morlnav.experiment import LocalBackend
 from morlnav.runs import rundir
 from morlnav.runs.config import ConfigError, apply_settings, build_config, load_preset, parse_set
-from morlnav.tune import load_space, make_request, open_study, preset_section, run_study, set_options
+from morlnav.tune import (
+    baseline_params,
+    load_space,
+    make_request,
+    open_study,
+    preset_section,
+    run_study,
+    set_options,
+    summary_lines,
+)
 from morlnav.tune.space import parse_space
 from morlnav.tune.study import STUDY_FILE, round_value, trial_name
 
@@ -93,6 +102,47 @@ def test_study_runs_prunes_and_resumes(tmp_path):
     # Finished: the same request again trains nothing.
     study = run_study(out, request, 3, backend=LocalBackend(1), live=False, objective_fn=lr_score)
     assert len(study.trials) == 3
+
+
+def test_the_baseline_trial_runs_the_presets_own_values_once(tmp_path):
+    out = tmp_path / "study"
+    request = make_request("td3", "empty", seeds=1, episodes=2, checkpoints=1, eval_episodes=2,
+                           space=space_file(tmp_path), settings=TINY, startup=1)
+    assert baseline_params(request) == {"agent.lr": 0.0003, "agent.tau": 0.005}  # tuned's TD3
+    study = run_study(out, request, 2, backend=LocalBackend(1), live=False, objective_fn=lr_score, baseline=True)
+    t0, t1 = study.trials
+    assert t0.user_attrs["baseline"] is True and "baseline" not in t1.user_attrs
+    assert {k: t0.user_attrs["settings"][k] for k in ("agent.lr", "agent.tau")} == {"agent.lr": 0.0003,
+                                                                                   "agent.tau": 0.005}
+    assert rundir.read_config(out / trial_name(0)).agent.lr == 0.0003
+    assert t0.value == pytest.approx(0.3)  # 1000 x lr
+    rows = list(csv.DictReader((out / "trials.csv").open()))
+    assert [(r["trial"], r["baseline"]) for r in rows] == [("0", "yes"), ("1", "")]
+    # Resumed with --baseline again: the study has its baseline, so nothing is queued or trained.
+    study = run_study(out, request, 2, backend=LocalBackend(1), live=False, objective_fn=lr_score, baseline=True)
+    assert len(study.trials) == 2
+    lines = summary_lines(study, request)
+    assert "baseline (preset tuned's own values): trial 0, success 0.300" in lines
+    top = max(t.value for t in study.trials)
+    assert f"{top - 0.3:+.3f} over the baseline" in "\n".join(lines)
+
+
+def test_a_baseline_outside_the_space_is_refused(tmp_path):
+    narrow = tmp_path / "narrow.yaml"
+    narrow.write_text("agent.lr: {low: 1.0e-3, high: 1.0e-2, log: true}\n")
+    with pytest.raises(ConfigError, match=r"--baseline: preset tuned's agent.lr 0.0003 lies outside the space's "
+                                          r"range 0.001..0.01: widen it"):
+        baseline_params(make_request("td3", "empty", space=narrow))
+    choices = tmp_path / "choices.yaml"
+    choices.write_text("agent.tau: {choices: [0.01, 0.02]}\n")
+    with pytest.raises(ConfigError, match=r"--baseline: preset tuned's agent.tau 0.005 is not one of the space's "
+                                          r"choices \[0.01, 0.02\]"):
+        baseline_params(make_request("td3", "empty", space=choices))
+    out = tmp_path / "s"
+    res = runner.invoke(app, ["tune", "--algo", "td3", "--stage", "empty", "--out", str(out), "--trials", "1",
+                              "--space", str(narrow), "--baseline"])
+    assert res.exit_code == 2 and "--baseline: preset tuned's agent.lr 0.0003 lies outside" in res.output
+    assert not out.exists()  # refused before the study's folder is made
 
 
 def test_cli_study_prints_a_preset_section_that_set_and_presets_accept(tmp_path):

@@ -513,6 +513,9 @@ def tune(
     startup: Annotated[int, typer.Option(help="Trials that end before the sampler models the space (random "
                                               "until then) and before pruning starts.")] = 5,
     sampler_seed: Annotated[int, typer.Option(help="Seed of the TPE sampler.")] = 0,
+    baseline: Annotated[bool, typer.Option(help="Make the next trial (a new study's first) the preset's own "
+                                                "values of the space's settings, unless the study has it "
+                                                "already; it counts among --trials.")] = False,
     parallel: Annotated[int | None, typer.Option(help="Trials trained at once (default: local, one per CPU; "
                                                       "ray, 1).")] = None,
     backend: Annotated[str, typer.Option(help="local (a process pool on this machine) or ray.")] = "local",
@@ -538,7 +541,8 @@ def tune(
     runner = _backend(backend, parallel if backend == "local" else None, address, cpus_per_cell, gpus_per_cell)
     console = _console()
     try:
-        study = run_study(out, request, trials, backend=runner, parallel=parallel, console=console)
+        study = run_study(out, request, trials, backend=runner, parallel=parallel, console=console,
+                          baseline=baseline)
     except KeyboardInterrupt:
         typer.echo(f"stopped: the study and every completed segment are kept; run the same command again to "
                    f"continue {out}", err=True)

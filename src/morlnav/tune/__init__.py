@@ -9,6 +9,7 @@ trials that are runs on the experiment backends.
 from morlnav.tune.space import Dimension, load_space, parse_space
 from morlnav.tune.study import (
     StudyRequest,
+    baseline_params,
     best,
     make_request,
     open_study,
@@ -18,5 +19,5 @@ from morlnav.tune.study import (
     summary_lines,
 )
 
-__all__ = ["Dimension", "StudyRequest", "best", "load_space", "make_request", "open_study", "parse_space",
-           "preset_section", "run_study", "set_options", "summary_lines"]
+__all__ = ["Dimension", "StudyRequest", "baseline_params", "best", "load_space", "make_request", "open_study",
+           "parse_space", "preset_section", "run_study", "set_options", "summary_lines"]

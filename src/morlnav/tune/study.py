@@ -21,9 +21,10 @@ The folder::
     DIR/jax-cache/        XLA's compiled programs, shared by the local workers: a trial's later
                           segments (and trials of the same shapes) skip the compilation
 
-The same command again continues: a trial that was running when the study stopped is
-resumed from its run's last checkpoint, and trials are added until the study holds
-``trials`` that ended (complete, pruned or failed).
+With ``baseline`` the study's first trial runs the preset's own values of the space's settings,
+so that its table shows where the search started. The same command again continues: a trial
+that was running when the study stopped is resumed from its run's last checkpoint, and trials
+are added until the study holds ``trials`` that ended (complete, pruned or failed).
 """
 
 from __future__ import annotations
@@ -51,12 +52,13 @@ from morlnav.experiment.cells import is_finished
 from morlnav.files import write_text
 from morlnav.runs.config import ConfigError, RunConfig, build_config, config_diff
 from morlnav.sim.stage import stage_label
-from morlnav.tune.space import Dimension, load_space, space_dict
+from morlnav.tune.space import Dimension, choice_label, load_space, space_dict
 
 STUDY_FILE = "study.db"
 TRIALS_CSV = "trials.csv"
 STUDY_NAME = "morlnav"
 IDENTITY = "morlnav"  # the study's user attribute that records what it tunes
+BASELINE = "baseline"  # the user attribute of the trial that runs the preset's own values
 OBJECTIVES = ("success", "hypervolume")
 SIGNIFICANT_DIGITS = 3
 
@@ -147,6 +149,34 @@ def trial_settings(request: StudyRequest, trial) -> dict[str, Any]:
     return dict(stored)
 
 
+def baseline_params(request: StudyRequest) -> dict[str, Any]:
+    """The preset's own values (after the fixed ``--set`` ones) of the space's settings, as the
+    Optuna parameters of the trial that measures where the study starts. A value outside its
+    range or choices is refused (one line naming the setting): the trial could not be drawn."""
+    cfg = trial_config(request, request.settings, request.episodes)
+    params: dict[str, Any] = {}
+    for d in request.space:
+        section, _, name = d.key.partition(".")
+        value = getattr(getattr(cfg, section), name)
+        where = f"--baseline: preset {request.preset}'s {d.key} {choice_label(value)!r}"
+        if d.choices is not None:
+            labels = [choice_label(c) for c in d.choices]
+            if choice_label(value) not in labels:
+                raise ConfigError(f"{where} is not one of the space's choices {labels}: add it, or drop --baseline")
+            params[d.key] = choice_label(value)
+        elif not d.low <= value <= d.high:
+            raise ConfigError(f"{where} lies outside the space's range {d.low}..{d.high}: widen it, or drop "
+                              "--baseline")
+        else:
+            params[d.key] = value
+    return params
+
+
+def baseline_trial(study):
+    """The study's trial of the preset's own values (None if it has none)."""
+    return next((t for t in study.get_trials(deepcopy=False) if t.user_attrs.get(BASELINE)), None)
+
+
 def trial_name(number: int) -> str:
     return f"trial_{number:04d}"
 
@@ -226,15 +256,16 @@ def ended(study) -> list:
 
 
 def write_trials_csv(out: Path, study) -> Path:
-    """``DIR/trials.csv``: one row per trial (number, state, value, the value at each
-    checkpoint, the settings as JSON)."""
+    """``DIR/trials.csv``: one row per trial (number, state, whether it is the preset's own
+    values, value, the value at each checkpoint, the settings as JSON)."""
     trials = study.get_trials(deepcopy=False)
     steps = sorted({s for t in trials for s in t.intermediate_values})
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["trial", "state", "value", *[f"at_{s}" for s in steps], "settings"])
+    w.writerow(["trial", "state", "baseline", "value", *[f"at_{s}" for s in steps], "settings"])
     for t in trials:
-        w.writerow([t.number, t.state.name.lower(), "" if t.value is None else f"{t.value:.4f}",
+        w.writerow([t.number, t.state.name.lower(), "yes" if t.user_attrs.get(BASELINE) else "",
+                    "" if t.value is None else f"{t.value:.4f}",
                     *["" if s not in t.intermediate_values else f"{t.intermediate_values[s]:.4f}" for s in steps],
                     json.dumps(t.user_attrs.get("settings", {}), sort_keys=True)])
     return write_text(out / TRIALS_CSV, buf.getvalue())
@@ -259,11 +290,15 @@ def _resumed_trials(study) -> list:
 
 def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=None, parallel: int | None = None,
               retries: int = 1, console: Console | None = None, live: bool | None = None,
-              objective_fn: Callable[[Path, StudyRequest], tuple[float, list[float]]] = objective_value):
+              objective_fn: Callable[[Path, StudyRequest], tuple[float, list[float]]] = objective_value,
+              baseline: bool = False):
     """Run the study in ``out`` until it holds ``trials`` ended trials (see the module docstring).
 
     ``parallel`` trials train at once (default: the backend's workers, else 1); ``objective_fn``
-    scores a trial's run (the suite, by default). Returns the Optuna study."""
+    scores a trial's run (the suite, by default). With ``baseline``, the next trial (the first,
+    in a new study) runs the preset's own values of the space's settings, unless the study has
+    such a trial already: it counts among ``trials``, and :func:`summary_lines` sets the best
+    beside it. Returns the Optuna study."""
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"--trials must be an integer >= 1; got {trials!r}")
     if parallel is not None and parallel < 1:
@@ -271,7 +306,10 @@ def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=No
     optuna = _optuna()
     out = Path(out)
     console = console or Console()
+    params = baseline_params(request) if baseline else None  # refused before the folder is made
     study = open_study(out, request)
+    if params is not None and baseline_trial(study) is None:
+        study.enqueue_trial(params, user_attrs={BASELINE: True})
     parallel = parallel or getattr(backend, "workers", None) or 1
     while True:
         batch = _resumed_trials(study)[:parallel]
@@ -370,12 +408,24 @@ def summary_lines(study, request: StudyRequest) -> list[str]:
              + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) + f"), {len(request.seeds)} seeds x "
              f"{request.episodes} episodes each, {request.objective} on {request.eval_episodes} suite episodes"]
     top = best(study)
+    base = baseline_trial(study)
+    if base is not None:
+        if base.value is not None:
+            at = f"{request.objective} {base.value:.3f}"
+        elif base.intermediate_values:
+            last = max(base.intermediate_values)
+            at = (f"{base.state.name.lower()}, {request.objective} {base.intermediate_values[last]:.3f} at {last} "
+                  "episodes")
+        else:
+            at = base.state.name.lower()
+        lines.append(f"baseline (preset {request.preset}'s own values): trial {base.number}, {at}")
     if top is None:
         lines.append("no trial completed (all pruned or failed): nothing to recommend yet")
         return lines
     what = "multi-objective" if get_algorithm(request.algo).multi_objective else "single-objective"
-    lines.append(f"best: trial {top['number']}, {request.objective} {top['value']:.3f} ({what}); as a preset's "
-                 f"section (it was measured over preset {request.preset}):")
+    over = "" if base is None or base.value is None else f", {top['value'] - base.value:+.3f} over the baseline"
+    lines.append(f"best: trial {top['number']}, {request.objective} {top['value']:.3f} ({what}{over}); as a "
+                 f"preset's section (it was measured over preset {request.preset}):")
     lines.append(preset_section(request.algo, top["settings"]).rstrip())
     lines.append(f"or: {set_options(top['settings'])}")
     return lines
