@@ -18,18 +18,9 @@ from morlnav.cli.main import app
 from morlnav.experiment import LocalBackend
 from morlnav.runs import rundir
 from morlnav.runs.config import ConfigError, apply_settings, build_config, load_preset, parse_set
-from morlnav.tune import (
-    baseline_params,
-    load_space,
-    make_request,
-    open_study,
-    preset_section,
-    run_study,
-    set_options,
-    summary_lines,
-)
+from morlnav.tune import load_space, make_request, open_study, preset_section, run_study, set_options
 from morlnav.tune.space import parse_space
-from morlnav.tune.study import STUDY_FILE, round_value, trial_name
+from morlnav.tune.study import STUDY_FILE, baseline_params, round_value, summary_lines, trial_name
 
 runner = CliRunner()
 
