@@ -95,6 +95,32 @@ def test_study_runs_prunes_and_resumes(tmp_path):
     assert len(study.trials) == 3
 
 
+def test_a_pruned_trials_place_goes_to_a_new_trial_in_the_next_round(tmp_path, monkeypatch):
+    import morlnav.tune.study as study_module
+
+    rounds = []
+
+    def recording(grid, out, **kwargs):
+        rounds.append([(c.name, c.config.episodes) for c in grid.cells])
+        return run_experiment(grid, out, **kwargs)
+
+    run_experiment = study_module.run_experiment
+    monkeypatch.setattr(study_module, "run_experiment", recording)
+    out = tmp_path / "study"
+    request = make_request("td3", "empty", seeds=1, episodes=4, checkpoints=2, eval_episodes=2,
+                           space=space_file(tmp_path), settings=TINY, startup=1)
+    study = open_study(out, request)
+    for lr in (1e-3, 2e-3, 1e-4, 3e-3, 4e-3):  # scores 1, 2, 0.1 (below the median 1.5: pruned at 2), 3, 4
+        study.enqueue_trial({"agent.lr": lr, "agent.tau": 0.005})
+    study = run_study(out, request, 5, backend=LocalBackend(2), live=False, objective_fn=lr_score)
+    names = [trial_name(n) for n in range(5)]
+    assert rounds == [[(names[0], 2), (names[1], 2)], [(names[0], 4), (names[1], 4)],
+                      [(names[2], 2), (names[3], 2)],
+                      [(names[3], 4), (names[4], 2)],  # trial 2's place, freed at 2 episodes, goes to trial 4
+                      [(names[4], 4)]]
+    assert [t.state.name for t in study.trials] == ["COMPLETE", "COMPLETE", "PRUNED", "COMPLETE", "COMPLETE"]
+
+
 def test_the_baseline_trial_runs_the_presets_own_values_once(tmp_path):
     out = tmp_path / "study"
     request = make_request("td3", "empty", seeds=1, episodes=2, checkpoints=1, eval_episodes=2,

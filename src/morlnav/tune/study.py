@@ -294,8 +294,10 @@ def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=No
               baseline: bool = False):
     """Run the study in ``out`` until it holds ``trials`` ended trials (see the module docstring).
 
-    ``parallel`` trials train at once (default: the backend's workers, else 1); ``objective_fn``
-    scores a trial's run (the suite, by default). With ``baseline``, the next trial (the first,
+    Trials train in rounds: each of up to ``parallel`` trials (default: the backend's workers,
+    else 1) one segment further, together; a trial that completes, is pruned or fails frees its
+    place for a new trial in the next round. ``objective_fn`` scores a trial's run (the suite,
+    by default). With ``baseline``, the next trial (the first,
     in a new study) runs the preset's own values of the space's settings, unless the study has
     such a trial already: it counts among ``trials``, and :func:`summary_lines` sets the best
     beside it. Returns the Optuna study."""
@@ -311,59 +313,68 @@ def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=No
     if params is not None and baseline_trial(study) is None:
         study.enqueue_trial(params, user_attrs={BASELINE: True})
     parallel = parallel or getattr(backend, "workers", None) or 1
+    active: list = []
     while True:
-        batch = _resumed_trials(study)[:parallel]
-        todo = trials - len(ended(study)) - len(batch)
-        while len(batch) < parallel and todo > 0:
-            batch.append(study.ask())
+        # Fill the free places: first trials a stopped study left running, then new ones, so a
+        # place freed by a pruned trial is used in the next round, not after the others end.
+        taken = {t.number for t in active}
+        left = [t for t in _resumed_trials(study) if t.number not in taken]
+        todo = trials - len(ended(study)) - len(active) - len(left)
+        while len(active) < parallel and left:
+            active.append(left.pop(0))
+        while len(active) < parallel and todo > 0:
+            active.append(study.ask())
             todo -= 1
-        if not batch:
+        if not active:
             break
-        _run_batch(out, study, request, batch, backend, retries, console, live, objective_fn, optuna)
+        active = _run_round(out, study, request, active, backend, retries, console, live, objective_fn, optuna)
         write_trials_csv(out, study)
     write_trials_csv(out, study)
     return study
 
 
-def _run_batch(out, study, request, batch, backend, retries, console, live, objective_fn, optuna) -> None:
-    """Train ``batch`` segment by segment; after each, score, report and prune."""
-    settings = {t.number: trial_settings(request, t) for t in batch}
+def _run_round(out, study, request, active, backend, retries, console, live, objective_fn, optuna) -> list:
+    """Train each of ``active`` one segment further (to its next checkpoint), together on the
+    backend; then score each, report it and prune. Returns the trials that go on."""
     frozen = {ft.number: ft for ft in study.get_trials(deepcopy=False)}
-    reached = {t.number: max(frozen[t.number].intermediate_values, default=0) for t in batch}  # resumed: > 0
-    active = list(batch)
-    for rung in request.rungs:
-        due = [t for t in active if rung > reached[t.number]]
-        if not due:
+    reached = {t.number: max(frozen[t.number].intermediate_values, default=0) for t in active}  # resumed: > 0
+    for t in [t for t in active if reached[t.number] >= request.rungs[-1]]:  # stopped between report and tell
+        study.tell(t, frozen[t.number].intermediate_values[reached[t.number]])
+        active = [a for a in active if a.number != t.number]
+    if not active:
+        return []
+    target = {t.number: next(r for r in request.rungs if r > reached[t.number]) for t in active}
+    settings = {t.number: trial_settings(request, t) for t in active}
+    cells = tuple(Cell(trial_name(t.number), trial_config(request, settings[t.number], target[t.number]),
+                       settings[t.number]) for t in active)
+    what = ", ".join(f"{cell.name} to {target[t.number]}" for t, cell in zip(active, cells, strict=True))
+    grid = Experiment(f"study {out.name}", f"{request.algo} trials: {what} episodes", str(out / STUDY_FILE), cells)
+    try:
+        run_experiment(grid, out, backend=backend, retries=retries, force=True, console=console, live=live)
+    except GridFailed as exc:
+        console.print(f"[yellow]{escape(str(exc))}[/yellow]")
+    going = []
+    for t, cell in zip(active, cells, strict=True):
+        rung = target[t.number]
+        run_dir = out / cell.name
+        if not is_finished(run_dir, cell.config):
+            study.tell(t, state=optuna.trial.TrialState.FAIL)
+            console.print(f"trial {t.number}: failed before {rung} episodes (see {escape(str(out / 'logs'))})")
             continue
-        cells = tuple(Cell(trial_name(t.number), trial_config(request, settings[t.number], rung), settings[t.number])
-                      for t in due)
-        grid = Experiment(f"study {out.name}", f"{request.algo} trials to {rung} episodes", str(out / STUDY_FILE),
-                          cells)
-        try:
-            run_experiment(grid, out, backend=backend, retries=retries, force=True, console=console, live=live)
-        except GridFailed as exc:
-            console.print(f"[yellow]{escape(str(exc))}[/yellow]")
-        for t, cell in zip(due, cells, strict=True):
-            run_dir = out / cell.name
-            if not is_finished(run_dir, cell.config):
-                study.tell(t, state=optuna.trial.TrialState.FAIL)
-                active.remove(t)
-                console.print(f"trial {t.number}: failed before {rung} episodes (see {escape(str(out / 'logs'))})")
-                continue
-            value, per_seed = objective_fn(run_dir, request)
-            t.report(value, rung)
-            reached[t.number] = rung
-            line = (f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds "
-                    + " ".join(f"{v:.3f}" for v in per_seed) + ")")
-            if rung == request.rungs[-1]:
-                study.tell(t, value)
-                active.remove(t)
-                line += " -- complete"
-            elif t.should_prune():
-                line += f" -- pruned (median of finished trials {_median_at(study, rung):.3f})"
-                study.tell(t, state=optuna.trial.TrialState.PRUNED)
-                active.remove(t)
-            console.print(line)
+        value, per_seed = objective_fn(run_dir, request)
+        t.report(value, rung)
+        line = (f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds "
+                + " ".join(f"{v:.3f}" for v in per_seed) + ")")
+        if rung == request.rungs[-1]:
+            study.tell(t, value)
+            line += " -- complete"
+        elif t.should_prune():
+            line += f" -- pruned (median of finished trials {_median_at(study, rung):.3f})"
+            study.tell(t, state=optuna.trial.TrialState.PRUNED)
+        else:
+            going.append(t)
+        console.print(line)
+    return going
 
 
 # ----------------------------------------------------------------------------- the result
