@@ -297,10 +297,9 @@ def run_study(out: str | Path, request: StudyRequest, trials: int, *, backend=No
     Trials train in rounds: each of up to ``parallel`` trials (default: the backend's workers,
     else 1) one segment further, together; a trial that completes, is pruned or fails frees its
     place for a new trial in the next round. ``objective_fn`` scores a trial's run (the suite,
-    by default). With ``baseline``, the next trial (the first,
-    in a new study) runs the preset's own values of the space's settings, unless the study has
-    such a trial already: it counts among ``trials``, and :func:`summary_lines` sets the best
-    beside it. Returns the Optuna study."""
+    by default). With ``baseline``, the next trial (the first, in a new study) runs the preset's
+    own values of the space's settings, unless the study has such a trial already: it counts
+    among ``trials``, and :func:`summary_lines` sets the best beside it. Returns the study."""
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"--trials must be an integer >= 1; got {trials!r}")
     if parallel is not None and parallel < 1:
