@@ -337,9 +337,11 @@ def _run_round(out, study, request, active, backend, retries, console, live, obj
     backend; then score each, report it and prune. Returns the trials that go on."""
     frozen = {ft.number: ft for ft in study.get_trials(deepcopy=False)}
     reached = {t.number: max(frozen[t.number].intermediate_values, default=0) for t in active}  # resumed: > 0
-    for t in [t for t in active if reached[t.number] >= request.rungs[-1]]:  # stopped between report and tell
-        study.tell(t, frozen[t.number].intermediate_values[reached[t.number]])
-        active = [a for a in active if a.number != t.number]
+    last = request.rungs[-1]
+    for t in active:
+        if reached[t.number] >= last:  # stopped between its last report and its tell: complete
+            study.tell(t, frozen[t.number].intermediate_values[reached[t.number]])
+    active = [t for t in active if reached[t.number] < last]
     if not active:
         return []
     target = {t.number: next(r for r in request.rungs if r > reached[t.number]) for t in active}
