@@ -71,14 +71,19 @@ def settings_for(name: str, settings=None):
     return cls(**{k: getattr(settings, k) for k in theirs})
 
 
-def make_agent(name: str, settings=None, obs_size: int = OBS_SIZE) -> Agent:
+def make_agent(name: str, settings=None, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Agent:
     """The agent ``name`` (a registered algorithm) built from ``settings`` (see
     :func:`settings_for`) for observations of ``obs_size`` values (44, the reference's; an
-    env's ``params.observation_size`` with ``scan_history > 1``)."""
+    env's ``params.observation_size`` with ``scan_history > 1``) on a stage of ``n_movers``
+    movers (what a privileged critic sees: ``agent.critic_movers``)."""
     algorithm = get_algorithm(name)
-    if obs_size == OBS_SIZE:  # an algorithm registered before observations could grow takes none
-        return algorithm.make(settings_for(name, settings))
-    return algorithm.make(settings_for(name, settings), obs_size=obs_size)
+    settings = settings_for(name, settings)
+    kwargs = {}
+    if obs_size != OBS_SIZE:  # an algorithm registered before observations could grow takes none
+        kwargs["obs_size"] = obs_size
+    if getattr(settings, "critic_movers", False) and n_movers:
+        kwargs["n_movers"] = n_movers
+    return algorithm.make(settings, **kwargs)
 
 
 __all__ = ["ALGORITHMS", "Agent", "AgentSettings", "Algorithm", "MultiObjectiveSettings", "get_algorithm",

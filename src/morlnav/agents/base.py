@@ -75,6 +75,10 @@ class Agent(NamedTuple):
       environment (exploration noise, the episode's preference). With several environments
       per learner the loop keeps one copy of them per environment; ``update`` must not
       read them.
+    - ``critic_extra``: values the loop appends to each stored observation for the critics
+      alone (a privileged critic: :func:`morlnav.sim.core.mover_features`); 0 for none.
+      ``update``'s batches then hold them after the observation; the actor, ``explore`` and
+      ``greedy`` never see them.
     """
 
     name: str
@@ -90,6 +94,7 @@ class Agent(NamedTuple):
     objectives: int = 1
     preference: Callable | None = None
     episode_state: tuple[str, ...] = ()
+    critic_extra: int = 0
 
 
 def max_updates_per_step(cfg: AgentSettings, num_envs: int) -> int:
@@ -165,6 +170,8 @@ class Algorithm:
     - ``name``: what ``--algo`` takes;
     - ``make(settings, obs_size=44) -> Agent``: builds the agent from an instance of
       ``settings`` for observations of ``obs_size`` values (passed only when it is not 44);
+      an algorithm with a privileged critic also takes ``n_movers`` (passed only with
+      ``critic_movers`` set and a stage with movers);
     - ``settings``: its settings dataclass (an :class:`AgentSettings` subclass, fields made
       with :func:`morlnav.settings.setting`);
     - ``extends``: the algorithm whose preset sections apply first (``td3`` for ``mo-td3``);

@@ -43,7 +43,14 @@ from morlnav.agents.networks import (
     with_weights,
 )
 from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
-from morlnav.agents.td3 import TD3Settings, actor_due, delayed_actor_step, smoothed_target_action
+from morlnav.agents.td3 import (
+    TD3Settings,
+    actor_due,
+    actor_view,
+    critic_extra,
+    delayed_actor_step,
+    smoothed_target_action,
+)
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
@@ -77,8 +84,9 @@ def td_target(cfg: MOTD3Settings, w, q1_next, q2_next, reward, done):
     return reward + cfg.gamma * (1.0 - done)[..., None] * pessimistic_twin(w, q1_next, q2_next, cfg.component_scale)
 
 
-def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE) -> Agent:
+def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Agent:
     in_dim = obs_size + N_OBJECTIVES  # the observation, then the preference
+    extra = critic_extra(cfg, n_movers)  # a privileged critic's inputs, after the observation
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
     n_relabel = cfg.relabel_weights
@@ -86,7 +94,8 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE) -> Agent:
     def init(key):
         k_a, k_c1, k_c2, k_w = jax.random.split(key, 4)
         actor = mlp_init(k_a, [in_dim, *cfg.hidden, ACT_DIM])
-        critics = tuple(critic_init(k, in_dim, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES) for k in (k_c1, k_c2))
+        critics = tuple(critic_init(k, in_dim + extra, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES)
+                        for k in (k_c1, k_c2))
         return MOTD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
                           jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),
                           sample_weights(k_w, alpha=cfg.preference_alpha))
@@ -97,9 +106,12 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE) -> Agent:
     def episode_start(state, key):
         return noise.restart_with_preference(state, key, cfg.preference_alpha)
 
+    def actor_input(obs, w):
+        return with_weights(actor_view(obs_size, obs), w)
+
     def critic_loss_fn(critics, state, batch, w, key):
         sw_next = with_weights(batch.next_obs, w)
-        a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, sw_next), key)
+        a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, actor_input(batch.next_obs, w)), key)
         q1n = critic_apply(state.critics_target[0], sw_next, a_next)
         q2n = critic_apply(state.critics_target[1], sw_next, a_next)
         y = jax.lax.stop_gradient(td_target(cfg, w, q1n, q2n, vector_rewards(cfg, batch.reward), batch.done))
@@ -107,8 +119,8 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE) -> Agent:
         return sum(regression_loss(cfg.critic_loss, critic_apply(c, sw, batch.action), y) for c in critics)
 
     def actor_loss_fn(actor, critic1, batch, w):
-        sw = with_weights(batch.obs, w)
-        return -jnp.mean(scalarise(w, critic_apply(critic1, sw, actor_apply(actor, sw)), cfg.component_scale))
+        a = actor_apply(actor, actor_input(batch.obs, w))
+        return -jnp.mean(scalarise(w, critic_apply(critic1, with_weights(batch.obs, w), a), cfg.component_scale))
 
     def actor_step(state, batch, w):
         return delayed_actor_step(cfg, tx_actor, state, actor_loss_fn, batch, w)
@@ -129,7 +141,7 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE) -> Agent:
         random_action=uniform_continuous, episode_start=episode_start, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
-        episode_state=("noise", "w"),
+        episode_state=("noise", "w"), critic_extra=extra,
     )
 
 

@@ -27,7 +27,7 @@ from morlnav.agents.base import (
 from morlnav.agents.ddpg import DDPGSettings
 from morlnav.agents.networks import actor_apply, critic_apply, critic_init, mlp_init, soft_update
 from morlnav.settings import setting
-from morlnav.sim.core import OBS_SIZE
+from morlnav.sim.core import MOVER_FEATURES, OBS_SIZE
 
 ACT_DIM = 2
 
@@ -39,6 +39,10 @@ class TD3Settings(DDPGSettings):
     target_noise: float = setting(0.2, ge=0.0)  # target-policy smoothing: N(0, target_noise) ...
     target_noise_clip: float = setting(0.5, ge=0.0)  # ... clipped to +-target_noise_clip
     policy_delay: int = setting(2, ge=1)  # critic updates per actor (and target) update
+    # A privileged critic: the critics also see every mover's position and velocity
+    # (simulation only, :func:`morlnav.sim.core.mover_features`); the actor does not, so
+    # the policy acts, and is exported, on the observation alone.
+    critic_movers: bool = setting(False)
 
 
 class TD3State(NamedTuple):
@@ -83,14 +87,27 @@ def delayed_actor_step(cfg: TD3Settings, tx_actor, state, loss_fn, *loss_args):
     return state, a_loss
 
 
-def make(cfg: TD3Settings, obs_size: int = OBS_SIZE) -> Agent:
+def critic_extra(cfg: TD3Settings, n_movers: int) -> int:
+    """The values a privileged critic sees beyond the observation (0 without ``critic_movers``)."""
+    return MOVER_FEATURES * n_movers if cfg.critic_movers else 0
+
+
+def actor_view(obs_size: int, obs):
+    """What the actor sees of a stored observation: its first ``obs_size`` values (the
+    observation itself, without a privileged critic's extra inputs)."""
+    return obs[..., :obs_size]
+
+
+def make(cfg: TD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Agent:
     tx = optimiser(cfg)
     tx_actor = actor_optimiser(cfg)
+    extra = critic_extra(cfg, n_movers)
+    critic_size = obs_size + extra
 
     def init(key):
         k_a, k_c1, k_c2 = jax.random.split(key, 3)
         actor = mlp_init(k_a, [obs_size, *cfg.hidden, ACT_DIM])
-        critics = (critic_init(k_c1, obs_size, ACT_DIM, cfg.hidden), critic_init(k_c2, obs_size, ACT_DIM, cfg.hidden))
+        critics = tuple(critic_init(k, critic_size, ACT_DIM, cfg.hidden) for k in (k_c1, k_c2))
         return TD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
                         jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0))
 
@@ -98,7 +115,8 @@ def make(cfg: TD3Settings, obs_size: int = OBS_SIZE) -> Agent:
         return noise.explore(cfg, state, obs, key)
 
     def critic_loss_fn(critics, state, batch, key):
-        a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, batch.next_obs), key)
+        a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, actor_view(obs_size, batch.next_obs)),
+                                        key)
         q1n = critic_apply(state.critics_target[0], batch.next_obs, a_next)[:, 0]
         q2n = critic_apply(state.critics_target[1], batch.next_obs, a_next)[:, 0]
         y = jax.lax.stop_gradient(td_target(cfg, q1n, q2n, scalar_rewards(cfg, batch.reward), batch.done))
@@ -107,7 +125,7 @@ def make(cfg: TD3Settings, obs_size: int = OBS_SIZE) -> Agent:
         return regression_loss(cfg.critic_loss, q1, y) + regression_loss(cfg.critic_loss, q2, y)
 
     def actor_loss_fn(actor, critic1, batch):
-        return -jnp.mean(critic_apply(critic1, batch.obs, actor_apply(actor, batch.obs)))
+        return -jnp.mean(critic_apply(critic1, batch.obs, actor_apply(actor, actor_view(obs_size, batch.obs))))
 
     def actor_step(state, batch):
         return delayed_actor_step(cfg, tx_actor, state, actor_loss_fn, batch)
@@ -125,7 +143,7 @@ def make(cfg: TD3Settings, obs_size: int = OBS_SIZE) -> Agent:
         name="td3", discrete=False, stored_action_dim=ACT_DIM, init=init, explore=explore,
         random_action=uniform_continuous, episode_start=noise.restart,
         update=update, policy_params=lambda s: s.actor, greedy=actor_apply,
-        episode_state=("noise",),
+        episode_state=("noise",), critic_extra=extra,
     )
 
 

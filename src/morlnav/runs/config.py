@@ -27,7 +27,7 @@ from typing import Any
 
 import yaml
 
-from morlnav.agents import ALGORITHMS, get_algorithm, multi_objective_names
+from morlnav.agents import ALGORITHMS, Agent, get_algorithm, make_agent, multi_objective_names
 from morlnav.agents.base import max_updates_per_step
 from morlnav.settings import ConfigError, as_dict, check, coerce, field_types, nearest, setting
 from morlnav.sim.params import (
@@ -375,6 +375,19 @@ def observation_size(e: EnvConfig) -> int:
     return observation_values(N_BEAMS, e.scan_history)
 
 
+def stage_movers(e: EnvConfig) -> int:
+    """The movers of the ``env`` section's stage (what a privileged critic sees)."""
+    try:
+        return len(load_stage(e.stage).movers)
+    except StageError as exc:
+        raise ConfigError(str(exc)) from exc
+
+
+def run_agent(cfg: RunConfig) -> Agent:
+    """The agent of a run: its algorithm and settings, for its stage's observations."""
+    return make_agent(cfg.algo, cfg.agent, observation_size(cfg.env), stage_movers(cfg.env))
+
+
 def params_of(e: EnvConfig, stage: str | None = None):
     """The simulator parameters of an ``env`` section (on ``stage`` instead, if given)."""
     try:
@@ -386,5 +399,5 @@ def params_of(e: EnvConfig, stage: str | None = None):
 __all__ = ["MAX_SEED", "MAX_SUITE_EPISODES", "PRESETS", "ConfigError", "EnvConfig", "RunConfig", "TrainConfig",
            "algorithms_with", "all_keys", "apply_settings", "build_config", "check_suite_size",
            "config_diff", "config_from_dict", "current_stage_digest", "env_params", "grid_size",
-           "load_preset", "observation_size", "params_of", "parse_set", "resolve_stage", "section_classes",
-           "stage_digest"]
+           "load_preset", "observation_size", "params_of", "parse_set", "resolve_stage", "run_agent",
+           "section_classes", "stage_digest", "stage_movers"]

@@ -26,11 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from morlnav.agents import make_agent
 from morlnav.agents.base import first_env_state
 from morlnav.files import atomic_write, stale_temporaries
 from morlnav.runs import checkpoint as ckpt
-from morlnav.runs.config import ConfigError, RunConfig, config_from_dict, observation_size
+from morlnav.runs.config import ConfigError, RunConfig, config_from_dict, observation_size, run_agent
 from morlnav.runs.rundir import POLICIES, read_config
 from morlnav.sim.core import DISCRETE_ACTIONS
 from morlnav.sim.params import V_MAX, W_MAX
@@ -127,7 +126,7 @@ def read_policy(path: Path, sha256: str | None = None):
         cfg = config_from_dict(meta["config"], where=str(path))
     except ConfigError as exc:
         raise ckpt.CheckpointError(f"policy file {path}: {exc}") from exc
-    agent = make_agent(cfg.algo, cfg.agent, observation_size(cfg.env))
+    agent = run_agent(cfg)
     template = _policy_template(agent, len(cfg.seeds))
     flat, treedef = jax.tree_util.tree_flatten(template)
     if len(flat) != len(leaves) or any(x.shape != t.shape for x, t in zip(leaves, flat, strict=True)):
@@ -146,7 +145,7 @@ def agent_states_from_checkpoint(run_dir: str | Path, cfg: RunConfig | None = No
     record = ckpt.latest(ckpt_dir) if record is None else record
     if record is None:
         raise ckpt.CheckpointError(f"no checkpoint in {ckpt_dir}")
-    agent = make_agent(cfg.algo, cfg.agent, observation_size(cfg.env))
+    agent = run_agent(cfg)
     template = _agent_template(agent, len(cfg.seeds), cfg.train.num_envs)
     n = len(jax.tree_util.tree_leaves(template))
     state, record = ckpt.load(ckpt_dir, template, adapt=lambda rec, leaves: leaves[:n], record=record)

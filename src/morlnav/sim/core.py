@@ -79,6 +79,37 @@ def mover_positions(params: EnvParams, mover_phase, time):
     return jnp.stack([x, y], axis=-1)
 
 
+# The privileged critic's inputs per mover (:func:`mover_features`): its position and its
+# velocity in the robot's frame.
+MOVER_FEATURES = 4
+# Velocities are divided by this (m/s) before clipping to [-1, 1]: stage B's movers are
+# slower than the robot's 0.22 m/s nearly always, and never reach 0.5.
+MOVER_SPEED_NORM = 0.5
+
+
+def mover_features(params: EnvParams, state: EnvState):
+    """What a privileged critic sees of the movers, ``(M * MOVER_FEATURES,)``: per mover its
+    centre relative to the robot (over ``lidar_max``) and its velocity (over
+    ``MOVER_SPEED_NORM``), both in the robot's frame (x ahead, y to the left), clipped to
+    [-1, 1]. The velocity is the mean over the next control step, where its loop takes it.
+
+    Simulation only: no robot senses this. The training loop gives it to the critics of
+    agents trained with ``critic_movers`` (their actors, and so their exported policies,
+    see the observation alone)."""
+    if params.n_movers == 0:
+        return jnp.zeros((0,), jnp.float32)
+    now = mover_positions(params, state.mover_phase, state.time)
+    ahead = mover_positions(params, state.mover_phase, state.time + params.dt)
+    c, s = jnp.cos(state.heading), jnp.sin(state.heading)
+
+    def robot_frame(v):  # rotate world vectors by -heading
+        return jnp.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]], axis=-1)
+
+    where = robot_frame(now - state.pos) / params.lidar_max
+    velocity = robot_frame((ahead - now) / params.dt) / MOVER_SPEED_NORM
+    return jnp.clip(jnp.concatenate([where, velocity], axis=-1), -1.0, 1.0).reshape(-1).astype(jnp.float32)
+
+
 def static_clearance(params: EnvParams, point):
     """Clearance from a point to the walls and static boxes (the "wall" class)."""
     return jnp.minimum(geo.clearance_arena(point, params.arena_half_width),

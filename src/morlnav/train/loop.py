@@ -226,7 +226,7 @@ def init_carry(agent: Agent, cfg: AgentSettings, params: EnvParams, seed, num_en
                                    envs.keys(jax.random.fold_in(k_agent, 1)), shared_fields=True)
     run = RunState(
         agent=agent_state,
-        replay=rb.init(cfg.buffer_size, params.observation_size, agent.stored_action_dim),
+        replay=rb.init(cfg.buffer_size, params.observation_size + agent.critic_extra, agent.stored_action_dim),
         env_state=env_state, obs=obs, key=k_loop,
         total_steps=jnp.int32(0), episodes=jnp.int32(0),
     )
@@ -254,6 +254,14 @@ def updates_due(cfg: AgentSettings, before, after, replay_size):
     return jnp.where(replay_size >= cfg.batch_size, rounds * cfg.gradient_steps, 0).astype(jnp.int32)
 
 
+def stored_obs(agent: Agent, envs: Envs, params: EnvParams, obs, env_state):
+    """The observations as the replay stores them: with a privileged critic's extra inputs
+    (``agent.critic_extra``: the movers as ``env_state`` has them) appended."""
+    if not agent.critic_extra:
+        return obs
+    return jnp.concatenate([obs, envs.map(lambda s: core.mover_features(params, s))(env_state)], axis=-1)
+
+
 def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout_terminal: bool, tc: TrainCarry,
         target_episodes) -> Acted:
     """Act in every environment, step them, store the transitions; count the updates due."""
@@ -273,7 +281,8 @@ def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout
     sim = SimStep(*envs.map(lambda k, s, a: core.step(k, s, a, params))(envs.keys(keys.env), run.env_state,
                                                                           env_action))
     done = sim.terminated | sim.truncated if timeout_terminal else sim.terminated
-    t = Transition(run.obs, jnp.where(warm, rand_stored, expl_stored), sim.info["reward_components"], sim.obs,
+    t = Transition(stored_obs(agent, envs, params, run.obs, run.env_state), jnp.where(warm, rand_stored, expl_stored),
+                   sim.info["reward_components"], stored_obs(agent, envs, params, sim.obs, sim.env_state),
                    done.astype(jnp.float32))
     replay = rb.add(run.replay, *t, active=active) if envs.n == 1 else rb.add_many(run.replay, *t, active=active)
     total_steps = run.total_steps + envs.n * active.astype(jnp.int32)

@@ -39,7 +39,14 @@ from morlnav.agents.base import Agent
 from morlnav.files import stale_temporaries
 from morlnav.runs import checkpoint as ckpt
 from morlnav.runs import logs, machine, policy, rundir
-from morlnav.runs.config import ConfigError, RunConfig, current_stage_digest, observation_size, params_of
+from morlnav.runs.config import (
+    ConfigError,
+    RunConfig,
+    current_stage_digest,
+    observation_size,
+    params_of,
+    run_agent,
+)
 from morlnav.runs.policy import RunWarning
 from morlnav.sim.params import EnvParams
 from morlnav.sim.rewards import N_OBJECTIVES
@@ -65,7 +72,7 @@ class OutOfMemoryError(ConfigError):
 @functools.lru_cache(maxsize=16)
 def _compiled(algo, env, agent_cfg, chunk_steps, timeout_terminal, num_envs):
     params = params_of(env)
-    agent = make_agent(algo, agent_cfg, params.observation_size)
+    agent = make_agent(algo, agent_cfg, params.observation_size, params.n_movers)
     init = jax.jit(jax.vmap(lambda s: loop.init_carry(agent, agent_cfg, params, s, num_envs)))
     chunk = loop.make_chunk(agent, agent_cfg, params, chunk_steps, timeout_terminal, num_envs)
     return agent, params, init, chunk
@@ -110,8 +117,8 @@ class Trainer:
 def replay_bytes(cfg: RunConfig) -> int:
     """The memory the replay buffers of ``cfg`` take, all seeds together."""
     obs_size = observation_size(cfg.env)
-    agent = make_agent(cfg.algo, cfg.agent, obs_size)
-    row = 2 * obs_size + agent.stored_action_dim + N_OBJECTIVES + 1
+    agent = run_agent(cfg)
+    row = 2 * (obs_size + agent.critic_extra) + agent.stored_action_dim + N_OBJECTIVES + 1
     return 4 * row * cfg.agent.buffer_size * len(cfg.seeds)
 
 
