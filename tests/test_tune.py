@@ -95,6 +95,54 @@ def test_study_runs_prunes_and_resumes(tmp_path):
     assert len(study.trials) == 3
 
 
+def stage_lr_score(run_dir: Path, request):
+    """lr_score, plus 0.2 on the stage ``static``: a trial's value on two stages is known."""
+    value, per_seed = lr_score(run_dir, request)
+    bonus = 0.2 if rundir.read_config(run_dir).env.stage == "static" else 0.0
+    return value + bonus, [v + bonus for v in per_seed]
+
+
+def test_a_study_on_two_stages_trains_each_trial_on_both_and_scores_the_mean(tmp_path):
+    out = tmp_path / "study"
+    request = make_request("td3", "empty,static", seeds=1, episodes=2, checkpoints=1, eval_episodes=2,
+                           space=space_file(tmp_path), settings=TINY, startup=1)
+    assert request.stages == ("empty", "static") and request.labels == ["empty", "static"]
+    study = open_study(out, request)
+    study.enqueue_trial({"agent.lr": 1e-3, "agent.tau": 0.005})
+    study = run_study(out, request, 1, backend=LocalBackend(2), live=False, objective_fn=stage_lr_score)
+    (t0,) = study.trials
+    # empty: 1000 x 0.001 = 1.0; static: 1.0 + 0.2 = 1.2; the trial's value: their mean, 1.1
+    assert t0.state == optuna.trial.TrialState.COMPLETE and t0.value == pytest.approx(1.1)
+    for stage in ("empty", "static"):
+        run = out / trial_name(0, stage)
+        assert rundir.read_config(run).env.stage == stage and len(episodes_of(run)) == 2
+    assert not (out / trial_name(0)).exists()
+    rows = list(csv.DictReader((out / "trials.csv").open()))
+    assert [(r["value"], r["value_empty"], r["value_static"]) for r in rows] == [("1.1000", "1.0000", "1.2000")]
+    lines = summary_lines(study, request)
+    assert lines[0].startswith("study of td3 on stages empty + static: 1 trials (1 complete)")
+    assert "(the mean over the stages)" in lines[0]
+    assert "best: trial 0, success 1.100 (single-objective, empty 1.000, static 1.200)" in lines[1]
+    # The same folder for one of the stages alone is another study.
+    with pytest.raises(ConfigError, match="is a study of td3 on stages empty [+] static; this asks for td3 on stage "
+                                          "empty"):
+        open_study(out, make_request("td3", "empty", seeds=1, episodes=2, checkpoints=1, eval_episodes=2,
+                                     space=space_file(tmp_path), settings=TINY, startup=1))
+
+
+def test_bad_stage_lists_are_refused_naming_them(tmp_path):
+    space = space_file(tmp_path)
+    with pytest.raises(ConfigError, match="--stage names B twice: each stage once"):
+        make_request("td3", "B,A,B", space=space)
+    with pytest.raises(ConfigError, match="--stage must name one stage or several"):
+        make_request("td3", "B,", space=space)
+    with pytest.raises(ConfigError, match="nope"):
+        make_request("td3", "B,nope", space=space)
+    res = runner.invoke(app, ["tune", "--algo", "td3", "--stage", "B,B", "--out", str(tmp_path / "s"), "--trials",
+                              "1"])
+    assert res.exit_code != 0 and "--stage names B twice" in res.output and not (tmp_path / "s").exists()
+
+
 def test_a_pruned_trials_place_goes_to_a_new_trial_in_the_next_round(tmp_path, monkeypatch):
     import morlnav.tune.study as study_module
 

@@ -497,7 +497,8 @@ def tune(
     out: Annotated[Path, typer.Option(help="Study folder: study.db (Optuna, SQLite), trial_NNNN/ runs, trials.csv.")],
     trials: Annotated[int, typer.Option(help="Trials the study holds when done (the same command again resumes "
                                              "it; a larger number adds trials).")],
-    stage: Annotated[str, typer.Option(help="Shipped stage name or path to a stage YAML.")] = "B",
+    stage: Annotated[str, typer.Option(help="Shipped stage name or path to a stage YAML; several, comma-separated "
+                                            "(B,A): each trial trains on each, scored by the mean.")] = "B",
     seeds: Annotated[int, typer.Option(help="Seeds per trial (0..K-1), trained together.")] = 3,
     episodes: Annotated[int, typer.Option(help="Episodes per trial (per seed).")] = 4000,
     checkpoints: Annotated[int, typer.Option(help="Suite evaluations per trial, evenly spaced; the median pruner "

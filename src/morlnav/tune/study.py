@@ -2,7 +2,9 @@
 
 A trial is one run of ``seeds`` seeds (the K seeds trained together, as ``morlnav train
 --seeds`` does) with the preset's settings, the fixed ``--set`` ones and the values the
-sampler drew from the search space (:mod:`.space`). It is trained in ``checkpoints``
+sampler drew from the search space (:mod:`.space`); with several stages, one such run per
+stage, and its value at each checkpoint the mean of theirs (so the settings chosen must do
+well on all of them, not on one). It is trained in ``checkpoints``
 segments on the experiment backends (the local process pool or Ray, each segment an
 experiment cell that resumes the trial's run); after each segment its newest policy is
 evaluated on the fixed suite (``eval_episodes`` per seed, no exploration noise) and the
@@ -15,7 +17,8 @@ significant digits, so the settings printed are the ones that ran.
 The folder::
 
     DIR/study.db          the Optuna study (SQLite): resumable, and refused for another request
-    DIR/trial_NNNN/       one run directory per trial (morlnav.runs)
+    DIR/trial_NNNN/       one run directory per trial (morlnav.runs); with several stages
+                          DIR/trial_NNNN_<stage>/, one per stage
     DIR/trials.csv        every trial: state, value at each checkpoint, settings
     DIR/experiment.yaml   the segment being trained (as morlnav experiment writes it), logs/
     DIR/jax-cache/        XLA's compiled programs, shared by the local workers: a trial's later
@@ -59,6 +62,7 @@ TRIALS_CSV = "trials.csv"
 STUDY_NAME = "morlnav"
 IDENTITY = "morlnav"  # the study's user attribute that records what it tunes
 BASELINE = "baseline"  # the user attribute of the trial that runs the preset's own values
+PER_STAGE = "per_stage"  # several stages: the user attribute {checkpoint: {stage: value}}
 OBJECTIVES = ("success", "hypervolume")
 SIGNIFICANT_DIGITS = 3
 
@@ -77,8 +81,10 @@ class StudyRequest:
     """What a study tunes and how each trial is trained and scored."""
 
     algo: str
-    stage: str  # as the trials' configs hold it (a shipped name, or a stage file's absolute path)
-    stage_sha256: str | None
+    # As the trials' configs hold them (a shipped name, or a stage file's absolute path); a
+    # trial's value is the mean of its value on each.
+    stages: tuple[str, ...]
+    stage_sha256s: tuple[str | None, ...]
     preset: str
     seeds: tuple[int, ...]
     episodes: int
@@ -95,20 +101,44 @@ class StudyRequest:
         """The episode counts at which each trial is evaluated (the last one its end)."""
         return sorted({max(1, self.episodes * (i + 1) // self.checkpoints) for i in range(self.checkpoints)})
 
+    @property
+    def labels(self) -> list[str]:
+        """The stages as tables name them (a stage file by its name without folder and suffix)."""
+        return [stage_label(s) for s in self.stages]
+
     def identity(self) -> dict[str, Any]:
-        """What must match for a study to be resumed (the trial count may grow)."""
-        return {"algo": self.algo, "stage": self.stage, "stage_sha256": self.stage_sha256, "preset": self.preset,
+        """What must match for a study to be resumed (the trial count may grow). One stage is
+        stored as a string, as before studies could have several."""
+        one = len(self.stages) == 1
+        return {"algo": self.algo, "stage": self.stages[0] if one else list(self.stages),
+                "stage_sha256": self.stage_sha256s[0] if one else list(self.stage_sha256s), "preset": self.preset,
                 "seeds": list(self.seeds), "episodes": self.episodes, "checkpoints": self.checkpoints,
                 "eval_episodes": self.eval_episodes, "objective": self.objective, "space": space_dict(self.space),
                 "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in self.settings.items()}}
 
 
-def make_request(algo: str, stage: str, *, seeds: int = 3, episodes: int = 4000, checkpoints: int = 4,
+def parse_stages(stage: str | list[str] | tuple[str, ...]) -> list[str]:
+    """``"B"``, ``"B,A"`` or ``["B", "A"]`` as a list of stages (one :class:`ConfigError`
+    line for an empty one or a stage named twice)."""
+    names = [s.strip() for s in stage.split(",")] if isinstance(stage, str) else [str(s).strip() for s in stage]
+    if not names or any(not n for n in names):
+        raise ConfigError(f"--stage must name one stage or several, comma-separated (B,A); got {stage!r}")
+    labels = [stage_label(n) for n in names]
+    twice = sorted({label for label in labels if labels.count(label) > 1})
+    if twice:
+        raise ConfigError(f"--stage names {', '.join(twice)} twice: each stage once")
+    return names
+
+
+def make_request(algo: str, stage: str | list[str] | tuple[str, ...], *, seeds: int = 3, episodes: int = 4000, checkpoints: int = 4,
                  eval_episodes: int = 100, preset: str = "tuned", objective: str = "success",
                  space: str | Path | None = None, settings: dict[str, Any] | None = None, startup: int = 5,
                  sampler_seed: int = 0) -> StudyRequest:
-    """Check a study's request (one :class:`ConfigError` line naming the bad option) and build it."""
+    """Check a study's request (one :class:`ConfigError` line naming the bad option) and build it.
+    ``stage``: one stage, or several (a list, or names separated by commas) to score each trial
+    by the mean over them."""
     settings = dict(settings or {})
+    stages = parse_stages(stage)
     for name, value, low in (("--seeds", seeds, 1), ("--episodes", episodes, 1), ("--checkpoints", checkpoints, 1),
                              ("--eval-episodes", eval_episodes, 1), ("--startup", startup, 0),
                              ("--sampler-seed", sampler_seed, 0)):
@@ -119,7 +149,9 @@ def make_request(algo: str, stage: str, *, seeds: int = 3, episodes: int = 4000,
     check_episodes(eval_episodes)
     if objective not in OBJECTIVES:
         raise ConfigError(f"--objective must be one of {', '.join(OBJECTIVES)}; got {objective!r}")
-    cfg = build_config(algo, stage, preset=preset, episodes=episodes, seeds=list(range(seeds)), settings=settings)
+    cfgs = [build_config(algo, s, preset=preset, episodes=episodes, seeds=list(range(seeds)), settings=settings)
+            for s in stages]
+    cfg = cfgs[0]
     if objective == "hypervolume" and not cfg.multi_objective:
         raise ConfigError(f"--objective hypervolume is for a multi-objective algorithm; {algo} has one objective "
                           "(use success)")
@@ -127,7 +159,8 @@ def make_request(algo: str, stage: str, *, seeds: int = 3, episodes: int = 4000,
     both = sorted({d.key for d in dims} & set(settings))
     if both:
         raise ConfigError(f"{', '.join(both)} is both fixed by --set and in the search space: drop one")
-    return StudyRequest(algo, cfg.env.stage, cfg.stage_sha256, preset, cfg.seeds, episodes, checkpoints,
+    return StudyRequest(algo, tuple(c.env.stage for c in cfgs), tuple(c.stage_sha256 for c in cfgs), preset,
+                        cfg.seeds, episodes, checkpoints,
                         eval_episodes, objective, dims, settings, startup, sampler_seed)
 
 
@@ -177,12 +210,23 @@ def baseline_trial(study):
     return next((t for t in study.get_trials(deepcopy=False) if t.user_attrs.get(BASELINE)), None)
 
 
-def trial_name(number: int) -> str:
-    return f"trial_{number:04d}"
+def trial_name(number: int, stage: str | None = None) -> str:
+    """The run directory of trial ``number`` (on ``stage``: the name of one of a study's
+    several stages)."""
+    return f"trial_{number:04d}" if stage is None else f"trial_{number:04d}_{stage}"
 
 
-def trial_config(request: StudyRequest, settings: dict[str, Any], episodes: int) -> RunConfig:
-    return build_config(request.algo, request.stage, preset=request.preset, episodes=episodes,
+def trial_runs(request: StudyRequest, number: int) -> list[tuple[str, str]]:
+    """``(stage, run directory name)`` of each of a trial's runs: one per stage."""
+    if len(request.stages) == 1:
+        return [(request.stages[0], trial_name(number))]
+    return [(s, trial_name(number, label)) for s, label in zip(request.stages, request.labels, strict=True)]
+
+
+def trial_config(request: StudyRequest, settings: dict[str, Any], episodes: int,
+                 stage: str | None = None) -> RunConfig:
+    """A trial's run on ``stage`` (default: the study's first)."""
+    return build_config(request.algo, stage or request.stages[0], preset=request.preset, episodes=episodes,
                         seeds=list(request.seeds), settings=settings)
 
 
@@ -213,11 +257,18 @@ def _check_folder(out: Path) -> None:
                           "empty folder")
 
 
+def stages_text(stage: str | list[str] | tuple[str, ...]) -> str:
+    """``stage B`` or ``stages B + A``, as messages name a study's stages."""
+    if isinstance(stage, str):
+        return f"stage {stage_label(stage)}"
+    return "stages " + " + ".join(stage_label(str(s)) for s in stage)
+
+
 def _mismatch(out: Path, stored: dict, wanted: dict) -> str:
     where = out / STUDY_FILE
     if (stored.get("algo"), stored.get("stage")) != (wanted["algo"], wanted["stage"]):
-        return (f"{where} is a study of {stored.get('algo')} on stage {stage_label(str(stored.get('stage')))}; this "
-                f"asks for {wanted['algo']} on stage {stage_label(wanted['stage'])}: give another --out (or the "
+        return (f"{where} is a study of {stored.get('algo')} on {stages_text(stored.get('stage') or '?')}; this "
+                f"asks for {wanted['algo']} on {stages_text(wanted['stage'])}: give another --out (or the "
                 "study's --algo and --stage to resume it)")
     diff = config_diff(stored, wanted)
     shown = "; ".join(diff[:3]) + (f"; and {len(diff) - 3} more" if len(diff) > 3 else "")
@@ -257,21 +308,32 @@ def ended(study) -> list:
 
 def write_trials_csv(out: Path, study) -> Path:
     """``DIR/trials.csv``: one row per trial (number, state, whether it is the preset's own
-    values, value, the value at each checkpoint, the settings as JSON)."""
+    values, value, the value at each checkpoint, with several stages each stage's value at
+    the trial's last checkpoint, the settings as JSON)."""
     trials = study.get_trials(deepcopy=False)
     steps = sorted({s for t in trials for s in t.intermediate_values})
+    labels = list(dict.fromkeys(k for t in trials for k in last_per_stage(t)))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["trial", "state", "baseline", "value", *[f"at_{s}" for s in steps], "settings"])
+    w.writerow(["trial", "state", "baseline", "value", *[f"at_{s}" for s in steps],
+                *[f"value_{label}" for label in labels], "settings"])
     for t in trials:
+        per_stage = last_per_stage(t)
         w.writerow([t.number, t.state.name.lower(), "yes" if t.user_attrs.get(BASELINE) else "",
                     "" if t.value is None else f"{t.value:.4f}",
                     *["" if s not in t.intermediate_values else f"{t.intermediate_values[s]:.4f}" for s in steps],
+                    *["" if label not in per_stage else f"{per_stage[label]:.4f}" for label in labels],
                     json.dumps(t.user_attrs.get("settings", {}), sort_keys=True)])
     return write_text(out / TRIALS_CSV, buf.getvalue())
 
 
 # ----------------------------------------------------------------------------- running it
+
+
+def last_per_stage(trial) -> dict[str, float]:
+    """A trial's value on each of the study's stages at its last checkpoint ({} with one stage)."""
+    per = trial.user_attrs.get(PER_STAGE) or {}
+    return dict(per[max(per, key=int)]) if per else {}
 
 
 def _median_at(study, step: int) -> float | None:
@@ -346,26 +408,36 @@ def _run_round(out, study, request, active, backend, retries, console, live, obj
         return []
     target = {t.number: next(r for r in request.rungs if r > reached[t.number]) for t in active}
     settings = {t.number: trial_settings(request, t) for t in active}
-    cells = tuple(Cell(trial_name(t.number), trial_config(request, settings[t.number], target[t.number]),
-                       settings[t.number]) for t in active)
-    what = ", ".join(f"{cell.name} to {target[t.number]}" for t, cell in zip(active, cells, strict=True))
+    runs = {t.number: trial_runs(request, t.number) for t in active}
+    cells = tuple(Cell(name, trial_config(request, settings[t.number], target[t.number], stage), settings[t.number])
+                  for t in active for stage, name in runs[t.number])
+    what = ", ".join(f"{name} to {target[t.number]}" for t in active for _, name in runs[t.number])
     grid = Experiment(f"study {out.name}", f"{request.algo} trials: {what} episodes", str(out / STUDY_FILE), cells)
     try:
         run_experiment(grid, out, backend=backend, retries=retries, force=True, console=console, live=live)
     except GridFailed as exc:
         console.print(f"[yellow]{escape(str(exc))}[/yellow]")
     going = []
-    for t, cell in zip(active, cells, strict=True):
+    by_name = {cell.name: cell for cell in cells}
+    for t in active:
         rung = target[t.number]
-        run_dir = out / cell.name
-        if not is_finished(run_dir, cell.config):
+        names = [name for _, name in runs[t.number]]
+        if not all(is_finished(out / name, by_name[name].config) for name in names):
             study.tell(t, state=optuna.trial.TrialState.FAIL)
             console.print(f"trial {t.number}: failed before {rung} episodes (see {escape(str(out / 'logs'))})")
             continue
-        value, per_seed = objective_fn(run_dir, request)
+        scored = [objective_fn(out / name, request) for name in names]
+        value = float(np.mean([v for v, _ in scored]))
+        if len(names) > 1:
+            per_stage = dict(t.user_attrs.get(PER_STAGE) or {})
+            per_stage[str(rung)] = {label: v for label, (v, _) in zip(request.labels, scored, strict=True)}
+            t.set_user_attr(PER_STAGE, per_stage)
         t.report(value, rung)
-        line = (f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (seeds "
-                + " ".join(f"{v:.3f}" for v in per_seed) + ")")
+        seeds = ["seeds " + " ".join(f"{v:.3f}" for v in per_seed) for _, per_seed in scored]
+        if len(names) > 1:
+            seeds = [f"{label} {v:.3f}: {text}" for label, (v, _), text in zip(request.labels, scored, seeds,
+                                                                                strict=True)]
+        line = f"trial {t.number}: {request.objective} {value:.3f} at {rung} episodes (" + "; ".join(seeds) + ")"
         if rung == request.rungs[-1]:
             study.tell(t, value)
             line += " -- complete"
@@ -407,7 +479,8 @@ def best(study) -> dict[str, Any] | None:
         return None
     t = max(done, key=lambda t: (t.value, -t.number))
     return {"number": t.number, "value": float(t.value), "settings": dict(t.user_attrs.get("settings", {})),
-            "per_checkpoint": {int(k): float(v) for k, v in t.intermediate_values.items()}}
+            "per_checkpoint": {int(k): float(v) for k, v in t.intermediate_values.items()},
+            "per_stage": last_per_stage(t)}
 
 
 def summary_lines(study, request: StudyRequest) -> list[str]:
@@ -416,9 +489,12 @@ def summary_lines(study, request: StudyRequest) -> list[str]:
     counts: dict[str, int] = {}
     for t in trials:
         counts[t.state.name.lower()] = counts.get(t.state.name.lower(), 0) + 1
-    lines = [f"study of {request.algo} on stage {stage_label(request.stage)}: {len(trials)} trials ("
-             + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) + f"), {len(request.seeds)} seeds x "
-             f"{request.episodes} episodes each, {request.objective} on {request.eval_episodes} suite episodes"]
+    several = len(request.stages) > 1
+    lines = [f"study of {request.algo} on {stages_text(list(request.stages) if several else request.stages[0])}: "
+             f"{len(trials)} trials (" + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+             + f"), {len(request.seeds)} seeds x {request.episodes} episodes each"
+             + (" on each stage" if several else "") + f", {request.objective} on {request.eval_episodes} suite "
+             "episodes" + (" (the mean over the stages)" if several else "")]
     top = best(study)
     base = baseline_trial(study)
     if base is not None:
@@ -436,6 +512,8 @@ def summary_lines(study, request: StudyRequest) -> list[str]:
         return lines
     what = "multi-objective" if get_algorithm(request.algo).multi_objective else "single-objective"
     over = "" if base is None or base.value is None else f", {top['value'] - base.value:+.3f} over the baseline"
+    if top["per_stage"]:
+        over = ", " + ", ".join(f"{label} {v:.3f}" for label, v in top["per_stage"].items()) + over
     lines.append(f"best: trial {top['number']}, {request.objective} {top['value']:.3f} ({what}{over}); as a "
                  f"preset's section (it was measured over preset {request.preset}):")
     lines.append(preset_section(request.algo, top["settings"]).rstrip())
