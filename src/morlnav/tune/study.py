@@ -130,7 +130,8 @@ def parse_stages(stage: str | list[str] | tuple[str, ...]) -> list[str]:
     return names
 
 
-def make_request(algo: str, stage: str | list[str] | tuple[str, ...], *, seeds: int = 3, episodes: int = 4000, checkpoints: int = 4,
+def make_request(algo: str, stage: str | list[str] | tuple[str, ...], *, seeds: int = 3, episodes: int = 4000,
+                 checkpoints: int = 4,
                  eval_episodes: int = 100, preset: str = "tuned", objective: str = "success",
                  space: str | Path | None = None, settings: dict[str, Any] | None = None, startup: int = 5,
                  sampler_seed: int = 0) -> StudyRequest:
