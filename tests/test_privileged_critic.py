@@ -7,6 +7,7 @@ stores, and a tiny run whose exported policy takes the observation alone.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -68,7 +69,7 @@ def test_the_critics_take_the_movers_and_the_actor_the_observation_alone(algo, a
     state = agent.init(jax.random.PRNGKey(0))
     assert state.actor[0]["w"].shape[0] == actor_in
     assert all(c["state"]["w"].shape[0] == critic_in for c in state.critics)
-    plain = make_agent(algo, TD3_CFG.__class__(**{**TD3_CFG.__dict__, "critic_movers": False}), n_movers=6)
+    plain = make_agent(algo, dataclasses.replace(TD3_CFG, critic_movers=False), n_movers=6)
     assert plain.critic_extra == 0 and plain.init(jax.random.PRNGKey(0)).critics[0]["state"]["w"].shape[0] == actor_in
 
 

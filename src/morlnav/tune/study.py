@@ -131,8 +131,7 @@ def parse_stages(stage: str | list[str] | tuple[str, ...]) -> list[str]:
 
 
 def make_request(algo: str, stage: str | list[str] | tuple[str, ...], *, seeds: int = 3, episodes: int = 4000,
-                 checkpoints: int = 4,
-                 eval_episodes: int = 100, preset: str = "tuned", objective: str = "success",
+                 checkpoints: int = 4, eval_episodes: int = 100, preset: str = "tuned", objective: str = "success",
                  space: str | Path | None = None, settings: dict[str, Any] | None = None, startup: int = 5,
                  sampler_seed: int = 0) -> StudyRequest:
     """Check a study's request (one :class:`ConfigError` line naming the bad option) and build it.
@@ -259,10 +258,10 @@ def _check_folder(out: Path) -> None:
 
 
 def stages_text(stage: str | list[str] | tuple[str, ...]) -> str:
-    """``stage B`` or ``stages B + A``, as messages name a study's stages."""
-    if isinstance(stage, str):
-        return f"stage {stage_label(stage)}"
-    return "stages " + " + ".join(stage_label(str(s)) for s in stage)
+    """``stage B`` or ``stages B + A``, as messages name a study's stages (one stage as a
+    string, or a list as a study's identity stores several)."""
+    labels = [stage_label(str(s)) for s in ([stage] if isinstance(stage, str) else stage)]
+    return f"stage {labels[0]}" if len(labels) == 1 else "stages " + " + ".join(labels)
 
 
 def _mismatch(out: Path, stored: dict, wanted: dict) -> str:
@@ -491,7 +490,7 @@ def summary_lines(study, request: StudyRequest) -> list[str]:
     for t in trials:
         counts[t.state.name.lower()] = counts.get(t.state.name.lower(), 0) + 1
     several = len(request.stages) > 1
-    lines = [f"study of {request.algo} on {stages_text(list(request.stages) if several else request.stages[0])}: "
+    lines = [f"study of {request.algo} on {stages_text(request.stages)}: "
              f"{len(trials)} trials (" + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
              + f"), {len(request.seeds)} seeds x {request.episodes} episodes each"
              + (" on each stage" if several else "") + f", {request.objective} on {request.eval_episodes} suite "
