@@ -131,6 +131,12 @@ def regression_loss(kind: str, pred, target):
     return jnp.mean(jnp.square(pred - target))
 
 
+def bootstrap_discount(cfg: AgentSettings, discount=None):
+    """The discount of a target's bootstrap: the batch's own (n-step returns: ``gamma^m``
+    per row, :func:`morlnav.agents.replay.sample_n_step`), else ``gamma``."""
+    return cfg.gamma if discount is None else discount
+
+
 def scalar_rewards(cfg: AgentSettings, reward_vectors):
     """The learning reward: the plain sum of the components (the scalar reward), scaled."""
     return cfg.reward_scale * jnp.sum(reward_vectors, axis=-1)

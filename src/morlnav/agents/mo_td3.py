@@ -29,6 +29,7 @@ from morlnav.agents.base import (
     Algorithm,
     MultiObjectiveSettings,
     actor_optimiser,
+    bootstrap_discount,
     optimiser,
     regression_loss,
     uniform_continuous,
@@ -79,9 +80,11 @@ def pessimistic_twin(w, q1, q2, component_scale):
     return jnp.where(first[..., None], q1, q2)
 
 
-def td_target(cfg: MOTD3Settings, w, q1_next, q2_next, reward, done):
-    """``r + gamma (1 - done) Q_k'(s', a', w)``, ``k`` the pessimistic twin by ``w . Q``; ``r`` (.., N_OBJECTIVES)."""
-    return reward + cfg.gamma * (1.0 - done)[..., None] * pessimistic_twin(w, q1_next, q2_next, cfg.component_scale)
+def td_target(cfg: MOTD3Settings, w, q1_next, q2_next, reward, done, discount=None):
+    """``r + gamma (1 - done) Q_k'(s', a', w)``, ``k`` the pessimistic twin by ``w . Q``; ``r`` (.., N_OBJECTIVES).
+    With n-step returns ``r`` is the discounted sum and ``discount`` (``gamma^m``) replaces gamma."""
+    bootstrap = bootstrap_discount(cfg, discount) * (1.0 - done)
+    return reward + bootstrap[..., None] * pessimistic_twin(w, q1_next, q2_next, cfg.component_scale)
 
 
 def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Agent:
@@ -114,7 +117,8 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Age
         a_next = smoothed_target_action(cfg, actor_apply(state.actor_target, actor_input(batch.next_obs, w)), key)
         q1n = critic_apply(state.critics_target[0], sw_next, a_next)
         q2n = critic_apply(state.critics_target[1], sw_next, a_next)
-        y = jax.lax.stop_gradient(td_target(cfg, w, q1n, q2n, vector_rewards(cfg, batch.reward), batch.done))
+        y = jax.lax.stop_gradient(td_target(cfg, w, q1n, q2n, vector_rewards(cfg, batch.reward), batch.done,
+                                            batch.discount))
         sw = with_weights(batch.obs, w)
         return sum(regression_loss(cfg.critic_loss, critic_apply(c, sw, batch.action), y) for c in critics)
 

@@ -31,6 +31,9 @@ class Batch(NamedTuple):
     reward: jax.Array
     next_obs: jax.Array
     done: jax.Array
+    # the bootstrap's discount per row (n-step returns: gamma ** steps summed); None: the
+    # agent's gamma (one-step transitions)
+    discount: jax.Array | None = None
 
 
 def init(capacity: int, obs_dim: int, act_dim: int) -> Replay:
@@ -85,3 +88,39 @@ def sample(key, buf: Replay, batch_size: int) -> Batch:
     """``batch_size`` transitions drawn uniformly, with replacement, from the valid slots."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
     return Batch(buf.obs[idx], buf.action[idx], buf.reward[idx], buf.next_obs[idx], buf.done[idx])
+
+
+def sample_n_step(key, buf: Replay, batch_size: int, n: int, gamma: float, stride: int = 1) -> Batch:
+    """``batch_size`` n-step transitions (:func:`n_step_rows`) from rows drawn as :func:`sample` draws them."""
+    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
+    return n_step_rows(buf, idx, n, gamma, stride)
+
+
+def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batch:
+    """The n-step transitions that start at the rows ``idx``: each followed through its
+    environment's next ``n - 1`` steps.
+
+    A step of ``stride`` environments writes ``stride`` consecutive rows (:func:`add_many`),
+    so the same environment's next transition is ``stride`` rows on (in ring order). A row
+    is followed while its episode goes on: not terminal, the next row written after it
+    (not yet overwritten, not beyond ``pos``), and starting where it ended (its ``obs`` is
+    this row's ``next_obs``; a reset after a timeout starts elsewhere). The ``m <= n`` rows
+    taken give ``reward = sum_k gamma^k r_k`` (the vector), the last row's ``next_obs`` and
+    ``done``, and ``discount = gamma^m``: the target is ``reward + discount (1 - done) Q'``.
+    Uncorrected for the behaviour policy, as in Rainbow and D4PG.
+    """
+    capacity = buf.obs.shape[0]
+    age = (buf.pos - 1 - idx) % capacity  # 0: the newest row
+    going = jnp.ones(idx.shape, bool)
+    steps = jnp.ones(idx.shape, jnp.int32)
+    reward = buf.reward[idx]
+    last = idx
+    for k in range(1, n):
+        nxt = (idx + k * stride) % capacity
+        going = (going & (buf.done[last] == 0) & (age >= k * stride)
+                 & jnp.all(buf.obs[nxt] == buf.next_obs[last], axis=-1))
+        reward = reward + jnp.where(going, gamma ** k, 0.0)[:, None] * buf.reward[nxt]
+        steps = steps + going.astype(jnp.int32)
+        last = jnp.where(going, nxt, last)
+    return Batch(buf.obs[idx], buf.action[idx], reward, buf.next_obs[last], buf.done[last],
+                 jnp.power(jnp.float32(gamma), steps.astype(jnp.float32)))

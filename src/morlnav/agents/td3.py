@@ -19,6 +19,7 @@ from morlnav.agents.base import (
     Agent,
     Algorithm,
     actor_optimiser,
+    bootstrap_discount,
     optimiser,
     regression_loss,
     scalar_rewards,
@@ -43,6 +44,9 @@ class TD3Settings(DDPGSettings):
     # (simulation only, :func:`morlnav.sim.core.mover_features`); the actor does not, so
     # the policy acts, and is exported, on the observation alone.
     critic_movers: bool = setting(False)
+    # n-step returns: each sampled transition followed through its episode's next n - 1
+    # steps (:func:`morlnav.agents.replay.sample_n_step`), the target bootstrapped n steps on
+    n_step: int = setting(1, ge=1, le=20)
 
 
 class TD3State(NamedTuple):
@@ -62,9 +66,10 @@ def smoothed_target_action(cfg: TD3Settings, target_action, key):
     return jnp.clip(target_action + jnp.clip(eps, -cfg.target_noise_clip, cfg.target_noise_clip), -1.0, 1.0)
 
 
-def td_target(cfg: TD3Settings, q1_next, q2_next, reward, done):
-    """Clipped double Q: ``r + gamma (1 - done) min(Q1'(s', a'), Q2'(s', a'))``."""
-    return reward + cfg.gamma * (1.0 - done) * jnp.minimum(q1_next, q2_next)
+def td_target(cfg: TD3Settings, q1_next, q2_next, reward, done, discount=None):
+    """Clipped double Q: ``r + gamma (1 - done) min(Q1'(s', a'), Q2'(s', a'))``; with
+    n-step returns ``r`` is the discounted sum and ``discount`` (``gamma^m``) replaces gamma."""
+    return reward + bootstrap_discount(cfg, discount) * (1.0 - done) * jnp.minimum(q1_next, q2_next)
 
 
 def actor_due(cfg: TD3Settings, updates):
@@ -119,7 +124,8 @@ def make(cfg: TD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Agent
                                         key)
         q1n = critic_apply(state.critics_target[0], batch.next_obs, a_next)[:, 0]
         q2n = critic_apply(state.critics_target[1], batch.next_obs, a_next)[:, 0]
-        y = jax.lax.stop_gradient(td_target(cfg, q1n, q2n, scalar_rewards(cfg, batch.reward), batch.done))
+        y = jax.lax.stop_gradient(td_target(cfg, q1n, q2n, scalar_rewards(cfg, batch.reward), batch.done,
+                                            batch.discount))
         q1 = critic_apply(critics[0], batch.obs, batch.action)[:, 0]
         q2 = critic_apply(critics[1], batch.obs, batch.action)[:, 0]
         return regression_loss(cfg.critic_loss, q1, y) + regression_loss(cfg.critic_loss, q2, y)

@@ -262,6 +262,15 @@ def stored_obs(agent: Agent, envs: Envs, params: EnvParams, obs, env_state):
     return jnp.concatenate([obs, envs.map(lambda s: core.mover_features(params, s))(env_state)], axis=-1)
 
 
+def sample(cfg: AgentSettings, envs: Envs, replay: rb.Replay, key) -> rb.Batch:
+    """A batch for one update: one-step transitions, or n-step ones where the agent has
+    ``n_step > 1`` (a step of ``E`` environments writes ``E`` consecutive rows)."""
+    n = getattr(cfg, "n_step", 1)
+    if n == 1:
+        return rb.sample(key, replay, cfg.batch_size)
+    return rb.sample_n_step(key, replay, cfg.batch_size, n, cfg.gamma, stride=envs.n)
+
+
 def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout_terminal: bool, tc: TrainCarry,
         target_episodes) -> Acted:
     """Act in every environment, step them, store the transitions; count the updates due."""
@@ -289,7 +298,7 @@ def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout
     n_updates = jnp.where(active, updates_due(cfg, run.total_steps, total_steps, replay.size), 0)
     most = max_updates_per_step(cfg, envs.n)
     k_sample, k_update = jax.random.split(keys.update)
-    batches = jax.vmap(lambda k: rb.sample(k, replay, cfg.batch_size))(jax.random.split(k_sample, most))
+    batches = jax.vmap(lambda k: sample(cfg, envs, replay, k))(jax.random.split(k_sample, most))
     run = run._replace(agent=agent_state, replay=replay, total_steps=total_steps)
     return Acted(tc._replace(run=run), active, n_updates, batches, jax.random.split(k_update, most), sim, keys)
 
