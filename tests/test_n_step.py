@@ -1,8 +1,8 @@
-"""n-step returns (``agent.n_step``, TD3 and MO-TD3): the rows followed, the targets by hand.
+"""n-step returns (``agent.n_step``: DDPG, TD3, MO-DDPG, MO-TD3): the rows followed, the targets by hand.
 
 A hand-written replay of two environments (one episode ending in a collision, one in a
 timeout and a reset, then the ring wrapping), the n-step rows against sums worked by
-hand; TD3's critic loss and MO-TD3's vector target with the n-step discount; the rows the
+hand; TD3's critic loss and the other three's targets with the n-step discount; the rows the
 training loop's buffer yields against the episode ends the loop itself reported; a tiny
 run; the setting refused where the algorithm has none.
 """
@@ -18,7 +18,7 @@ import pytest
 from conftest import TINY
 
 from morlnav import api
-from morlnav.agents import make_agent, mo_td3
+from morlnav.agents import ddpg, make_agent, mo_ddpg, mo_td3
 from morlnav.agents import replay as rb
 from morlnav.agents.replay import Batch
 from morlnav.agents.td3 import TD3Settings
@@ -139,6 +139,17 @@ def test_mo_td3_target_with_n_step_discounts_by_hand():
     np.testing.assert_allclose(np.asarray(mo_td3.td_target(cfg, w, q1, q2, r, jnp.zeros(2)))[0], [1.5, 1.0, -1.0, 0.5])
 
 
+def test_ddpg_and_mo_ddpg_targets_with_n_step_discounts_by_hand():
+    r = jnp.asarray([3.75, 4.0, 1.0])
+    y = ddpg.td_target(ddpg.DDPGSettings(gamma=0.5, n_step=3), jnp.full(3, 2.0), r, jnp.asarray([1.0, 0.0, 0.0]),
+                       jnp.asarray([0.125, 0.25, 0.5]))
+    np.testing.assert_allclose(np.asarray(y), [3.75, 4.5, 2.0])  # terminal; 4 + 0.25 * 2; 1 + 0.5 * 2
+    q_next = jnp.asarray([[1.0, 2.0, 0.0, -4.0]] * 2)
+    y = mo_ddpg.td_target(mo_ddpg.MODDPGSettings(gamma=0.5, n_step=2), q_next, jnp.zeros((2, 4)),
+                          jnp.asarray([0.0, 1.0]), jnp.asarray([0.25, 0.25]))
+    np.testing.assert_allclose(np.asarray(y), [[0.25, 0.5, 0.0, -1.0], [0.0, 0.0, 0.0, 0.0]])
+
+
 def test_the_loops_buffer_yields_rows_that_end_where_its_episodes_ended():
     """E = 4 environments on `empty` with a 3 s timeout: the n-step rows of every slot of the
     buffer the loop filled, against a reference that follows each environment's rows and
@@ -193,6 +204,6 @@ def test_a_run_with_n_step_returns_resumes_to_the_run_that_never_stopped(tmp_pat
 
 def test_n_step_is_refused_where_the_algorithm_has_none():
     with pytest.raises(ConfigError, match="n_step"):
-        api.build_config("ddpg", "B", episodes=3, seeds=[0], settings={"agent.n_step": 3})
+        api.build_config("dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step": 3})
     with pytest.raises(ConfigError, match="n_step"):
         api.build_config("td3", "B", episodes=3, seeds=[0], settings={"agent.n_step": 0})

@@ -19,6 +19,7 @@ from morlnav.agents.base import (
     Agent,
     Algorithm,
     actor_optimiser,
+    bootstrap_discount,
     optimiser,
     regression_loss,
     scalar_rewards,
@@ -38,6 +39,9 @@ class DDPGSettings(noise.NoiseSettings):
     actor_lr: float = setting(0.0, ge=0.0, note="0: the same as agent.lr")
     tau: float = setting(0.003, ge=0.0, le=1.0)  # Polyak averaging of the targets
     critic_loss: str = setting("huber", choices=("huber", "mse"))
+    # n-step returns: each sampled transition followed through its episode's next n - 1
+    # steps (:func:`morlnav.agents.replay.n_step_rows`), the target bootstrapped n steps on
+    n_step: int = setting(1, ge=1, le=20)
 
 
 class DDPGState(NamedTuple):
@@ -51,9 +55,10 @@ class DDPGState(NamedTuple):
     updates: jax.Array  # () int32
 
 
-def td_target(cfg: DDPGSettings, q_next, reward, done):
-    """``r + gamma (1 - done) Q_target(s', mu_target(s'))``."""
-    return reward + cfg.gamma * (1.0 - done) * q_next
+def td_target(cfg: DDPGSettings, q_next, reward, done, discount=None):
+    """``r + gamma (1 - done) Q_target(s', mu_target(s'))``; with n-step returns ``r`` is
+    the discounted sum and ``discount`` (``gamma^m``) replaces gamma."""
+    return reward + bootstrap_discount(cfg, discount) * (1.0 - done) * q_next
 
 
 def make(cfg: DDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
@@ -72,7 +77,7 @@ def make(cfg: DDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
 
     def critic_loss_fn(critic, state, batch):
         q_next = critic_apply(state.critic_target, batch.next_obs, actor_apply(state.actor_target, batch.next_obs))
-        y = td_target(cfg, q_next[:, 0], scalar_rewards(cfg, batch.reward), batch.done)
+        y = td_target(cfg, q_next[:, 0], scalar_rewards(cfg, batch.reward), batch.done, batch.discount)
         q = critic_apply(critic, batch.obs, batch.action)[:, 0]
         return regression_loss(cfg.critic_loss, q, jax.lax.stop_gradient(y))
 

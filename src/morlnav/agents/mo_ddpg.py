@@ -21,6 +21,7 @@ from morlnav.agents.base import (
     Algorithm,
     MultiObjectiveSettings,
     actor_optimiser,
+    bootstrap_discount,
     optimiser,
     regression_loss,
     uniform_continuous,
@@ -59,9 +60,10 @@ class MODDPGState(NamedTuple):
     w: jax.Array  # (4,) this episode's preference
 
 
-def td_target(cfg: MODDPGSettings, q_next, reward, done):
-    """The vector target ``r + gamma (1 - done) Q'(s', pi'(s', w), w)``, rows of N_OBJECTIVES."""
-    return reward + cfg.gamma * (1.0 - done)[..., None] * q_next
+def td_target(cfg: MODDPGSettings, q_next, reward, done, discount=None):
+    """The vector target ``r + gamma (1 - done) Q'(s', pi'(s', w), w)``, rows of N_OBJECTIVES;
+    with n-step returns ``r`` is the discounted sum and ``discount`` (``gamma^m``) replaces gamma."""
+    return reward + (bootstrap_discount(cfg, discount) * (1.0 - done))[..., None] * q_next
 
 
 def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
@@ -86,7 +88,7 @@ def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
     def critic_loss_fn(critic, state, batch, w):
         sw_next = with_weights(batch.next_obs, w)
         q_next = critic_apply(state.critic_target, sw_next, actor_apply(state.actor_target, sw_next))
-        y = td_target(cfg, q_next, vector_rewards(cfg, batch.reward), batch.done)
+        y = td_target(cfg, q_next, vector_rewards(cfg, batch.reward), batch.done, batch.discount)
         q = critic_apply(critic, with_weights(batch.obs, w), batch.action)
         return regression_loss(cfg.critic_loss, q, jax.lax.stop_gradient(y))
 

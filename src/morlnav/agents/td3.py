@@ -44,9 +44,6 @@ class TD3Settings(DDPGSettings):
     # (simulation only, :func:`morlnav.sim.core.mover_features`); the actor does not, so
     # the policy acts, and is exported, on the observation alone.
     critic_movers: bool = setting(False)
-    # n-step returns: each sampled transition followed through its episode's next n - 1
-    # steps (:func:`morlnav.agents.replay.sample_n_step`), the target bootstrapped n steps on
-    n_step: int = setting(1, ge=1, le=20)
 
 
 class TD3State(NamedTuple):
