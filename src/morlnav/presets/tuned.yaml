@@ -31,6 +31,10 @@ ddpg:
     critic_loss: mse
     exploration: gaussian
     noise_sigma: 0.2
+    # 5-step returns, not 1 (2026-12-23, 5 seeds x 4000 episodes per stage, against `tuned` on the
+    # same CPU model the day before): suite success 97.2% against 91.4% on B, 92.4% against
+    # 92.6% on A, at 21% and 4% fewer steps (BENCHMARKS.md).
+    n_step: 5
 td3:
   agent:
     # 3e-4, not 1e-3 (2026-12-22, 5 seeds x 4000 episodes on each stage, one machine):
@@ -62,6 +66,7 @@ mo-td3:
 mo-ddpg:
   agent:
     relabel_weights: 2
+    n_step: 1  # DDPG's 5-step returns are not measured on MO-DDPG
   train:
     pareto_every: 100
 envelope-dqn:
