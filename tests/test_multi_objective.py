@@ -296,6 +296,8 @@ def test_config_inherits_the_base_algorithm_and_checks_mo_settings():
     assert cfg.agent.critic_loss == td3.agent.critic_loss == "mse" and cfg.agent.exploration == "gaussian"
     assert cfg.train.pareto_every == 100 and cfg.agent.relabel_weights == 2
     assert cfg.agent.lr == td3.agent.lr == 0.0003
+    mo_ddpg, ddpg = (build_config(a, "B", preset="tuned") for a in ("mo-ddpg", "ddpg"))
+    assert (mo_ddpg.agent.n_step, ddpg.agent.n_step) == (1, 5)  # MO-DDPG's own section pins what DDPG's sets
     envelope, dqn = (build_config(a, "B", preset="tuned") for a in ("envelope-dqn", "dqn"))
     assert (envelope.agent.lr, dqn.agent.lr) == (0.0001, 0.0003)  # a section overrides what it inherits
     assert build_config("envelope-dqn", "B").agent.double_dqn is True  # from the dqn section
