@@ -84,16 +84,20 @@ def add_many(buf: Replay, obs, action, reward, next_obs, done, active=True) -> R
     return _written(buf, put, (obs, action, reward, next_obs, done), n, active)
 
 
+def drawn_rows(key, buf: Replay, batch_size: int):
+    """``batch_size`` row indices drawn uniformly, with replacement, from the valid slots."""
+    return jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
+
+
 def sample(key, buf: Replay, batch_size: int) -> Batch:
     """``batch_size`` transitions drawn uniformly, with replacement, from the valid slots."""
-    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
+    idx = drawn_rows(key, buf, batch_size)
     return Batch(buf.obs[idx], buf.action[idx], buf.reward[idx], buf.next_obs[idx], buf.done[idx])
 
 
 def sample_n_step(key, buf: Replay, batch_size: int, n: int, gamma: float, stride: int = 1) -> Batch:
     """``batch_size`` n-step transitions (:func:`n_step_rows`) from rows drawn as :func:`sample` draws them."""
-    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
-    return n_step_rows(buf, idx, n, gamma, stride)
+    return n_step_rows(buf, drawn_rows(key, buf, batch_size), n, gamma, stride)
 
 
 def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batch:
