@@ -49,8 +49,7 @@ td3:
     target_noise_clip: 0.5
     policy_delay: 2
     # 5-step returns, not 1 (2026-12-23, 5 seeds x 4000 episodes per stage, against `tuned` on the
-    # same CPU model the day before):
-    # suite success 96.2% against 92.2% on B and 93.2% against 87.8% on A, mover collisions
+    # same CPU model the day before): suite success 96.2% against 92.2% on B and 93.2% against 87.8% on A, mover collisions
     # halved on B (3.4% against 7.8%), the same smoothness (BENCHMARKS.md).
     n_step: 5
 # Multi-objective: the settings of the algorithm each extends (above), then these.
