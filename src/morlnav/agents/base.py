@@ -53,6 +53,23 @@ class MultiObjectiveSettings(AgentSettings):
     preference_alpha: float = setting(1.0, gt=0.0)
 
 
+@dataclasses.dataclass(frozen=True)
+class MultiObjectiveNStepSettings(MultiObjectiveSettings):
+    """What a preference-conditioned learner with n-step returns (``n_step``) adds."""
+
+    # with n_step > 1, the preferences an n-step return is trained under: "all" (every
+    # relabelled copy; the actions after the first were chosen for the behaviour preference,
+    # so the return is biased toward them) or "behaviour" (the preference the transition was
+    # collected under, stored in the replay; the relabelled copies take one-step targets:
+    # :func:`morlnav.agents.preferences.relabel`)
+    n_step_preferences: str = setting("all", choices=("all", "behaviour"))
+
+    @property
+    def stores_preference(self) -> bool:
+        """Whether the replay keeps each row's preference (n-step under the behaviour's)."""
+        return getattr(self, "n_step", 1) > 1 and self.n_step_preferences == "behaviour"
+
+
 class Agent(NamedTuple):
     """The functions of one algorithm, closed over its config. All pure, jit-able.
 
@@ -79,6 +96,8 @@ class Agent(NamedTuple):
       alone (a privileged critic: :func:`morlnav.sim.core.mover_features`); 0 for none.
       ``update``'s batches then hold them after the observation; the actor, ``explore`` and
       ``greedy`` never see them.
+    - ``stores_preference``: the replay keeps each row's ``preference(state)``, and
+      ``update``'s n-step batches hold it (:func:`morlnav.agents.replay.n_step_rows`).
     """
 
     name: str
@@ -95,6 +114,7 @@ class Agent(NamedTuple):
     preference: Callable | None = None
     episode_state: tuple[str, ...] = ()
     critic_extra: int = 0
+    stores_preference: bool = False
 
 
 def max_updates_per_step(cfg: AgentSettings, num_envs: int) -> int:

@@ -19,7 +19,7 @@ from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
     Algorithm,
-    MultiObjectiveSettings,
+    MultiObjectiveNStepSettings,
     actor_optimiser,
     bootstrap_discount,
     optimiser,
@@ -44,7 +44,7 @@ ACT_DIM = 2
 
 
 @dataclasses.dataclass(frozen=True)
-class MODDPGSettings(DDPGSettings, MultiObjectiveSettings):
+class MODDPGSettings(DDPGSettings, MultiObjectiveNStepSettings):
     """MO-DDPG's settings: DDPG's and the multi-objective ones."""
 
 
@@ -114,7 +114,7 @@ def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
         random_action=uniform_continuous, episode_start=episode_start, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
-        episode_state=("noise", "w"),
+        episode_state=("noise", "w"), stores_preference=cfg.stores_preference,
     )
 
 

@@ -27,7 +27,7 @@ from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
     Algorithm,
-    MultiObjectiveSettings,
+    MultiObjectiveNStepSettings,
     actor_optimiser,
     bootstrap_discount,
     optimiser,
@@ -58,7 +58,7 @@ ACT_DIM = 2
 
 
 @dataclasses.dataclass(frozen=True)
-class MOTD3Settings(TD3Settings, MultiObjectiveSettings):
+class MOTD3Settings(TD3Settings, MultiObjectiveNStepSettings):
     """MO-TD3's settings: TD3's and the multi-objective ones."""
 
 
@@ -145,7 +145,7 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Age
         random_action=uniform_continuous, episode_start=episode_start, update=update,
         policy_params=lambda s: {"net": s.actor, "w": s.w}, greedy=conditioned_actor_apply,
         objectives=N_OBJECTIVES, preference=lambda s: s.w,
-        episode_state=("noise", "w"), critic_extra=extra,
+        episode_state=("noise", "w"), stores_preference=cfg.stores_preference, critic_extra=extra,
     )
 
 

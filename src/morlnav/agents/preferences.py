@@ -127,7 +127,27 @@ def relabel(key, batch, k: int, alpha: float = 1.0):
     """Each of a batch's ``B`` transitions repeated ``k`` times, each copy with its own
     preference drawn from the whole simplex (:func:`sample_weights` with ``alpha``):
     ``(batch of B*k, weights (B*k, 4))``
-    (transition ``i``'s copies are rows ``i*k .. i*k + k - 1``)."""
+    (transition ``i``'s copies are rows ``i*k .. i*k + k - 1``).
+
+    An n-step batch that holds each row's preference (``batch.preference``: the replay
+    stores them, ``n_step_preferences: behaviour``) keeps its n-step return for the first
+    copy alone, trained under the preference it was collected under; the other ``k - 1``
+    copies take fresh preferences and the one-step transition (``batch.one_step``). The
+    actions after the first were chosen for the behaviour preference, so an n-step return
+    is that preference's evidence only; a one-step transition is every preference's.
+    """
     rows = jax.tree_util.tree_leaves(batch)[0].shape[0]
-    repeated = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), batch)
-    return repeated, sample_weights(key, (rows * k,), alpha)
+    if batch.preference is None:
+        repeated = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), batch)
+        return repeated, sample_weights(key, (rows * k,), alpha)
+    one = batch.one_step
+
+    def copies(n_step_field, one_step_field):  # (B, ...) twice -> (B*k, ...), copy 0 the n-step one
+        rest = jnp.repeat(one_step_field[:, None], k - 1, axis=1)
+        both = jnp.concatenate([n_step_field[:, None], rest], axis=1)
+        return both.reshape((rows * k,) + n_step_field.shape[1:])
+
+    mixed = type(batch)(*(copies(getattr(batch, f), getattr(one, f))
+                          for f in ("obs", "action", "reward", "next_obs", "done", "discount")))
+    w = sample_weights(key, (rows, k), alpha).at[:, 0].set(batch.preference)
+    return mixed, w.reshape(rows * k, N_OBJECTIVES)

@@ -23,6 +23,9 @@ class Replay(NamedTuple):
     done: jax.Array  # (C,) float 0/1
     pos: jax.Array  # () int32, next slot to write
     size: jax.Array  # () int32, number of valid slots
+    # (C, N_OBJECTIVES) the preference each row was collected under, or None: stored only
+    # for n-step returns under the behaviour preference (:func:`morlnav.agents.preferences.relabel`)
+    preference: jax.Array | None = None
 
 
 class Batch(NamedTuple):
@@ -34,21 +37,31 @@ class Batch(NamedTuple):
     # the bootstrap's discount per row (n-step returns: gamma ** steps summed); None: the
     # agent's gamma (one-step transitions)
     discount: jax.Array | None = None
+    # where the replay stores preferences (n-step rows only): the one each row was
+    # collected under, and the same rows as one-step transitions (discount gamma)
+    preference: jax.Array | None = None
+    one_step: Batch | None = None
 
 
-def init(capacity: int, obs_dim: int, act_dim: int) -> Replay:
+def init(capacity: int, obs_dim: int, act_dim: int, preference: bool = False) -> Replay:
+    """An empty buffer; ``preference``: with a column of each row's preference."""
     z = jnp.zeros
     return Replay(z((capacity, obs_dim)), z((capacity, act_dim)), z((capacity, N_OBJECTIVES)),
-                  z((capacity, obs_dim)), z((capacity,)), jnp.int32(0), jnp.int32(0))
+                  z((capacity, obs_dim)), z((capacity,)), jnp.int32(0), jnp.int32(0),
+                  z((capacity, N_OBJECTIVES)) if preference else None)
 
 
 ROW_FIELDS = ("obs", "action", "reward", "next_obs", "done")
 
 
-def _written(buf: Replay, put, rows, n: int, active) -> Replay:
+def _written(buf: Replay, put, rows, n: int, active, preference=None) -> Replay:
     """``buf`` with ``put(array, new_rows)`` applied to each row field and ``n`` rows counted."""
     capacity = buf.obs.shape[0]
     arrays = {f: put(getattr(buf, f), r) for f, r in zip(ROW_FIELDS, rows, strict=True)}
+    if buf.preference is not None:
+        if preference is None:
+            raise ValueError("this replay stores each row's preference: pass preference=")
+        arrays["preference"] = put(buf.preference, preference)
     return Replay(
         **arrays,
         pos=jnp.where(active, (buf.pos + n) % capacity, buf.pos).astype(jnp.int32),
@@ -56,8 +69,9 @@ def _written(buf: Replay, put, rows, n: int, active) -> Replay:
     )
 
 
-def add(buf: Replay, obs, action, reward, next_obs, done, active=True) -> Replay:
-    """Write one transition at ``pos`` (overwriting the oldest when full).
+def add(buf: Replay, obs, action, reward, next_obs, done, active=True, preference=None) -> Replay:
+    """Write one transition at ``pos`` (overwriting the oldest when full), with its
+    ``preference`` where the buffer stores one.
 
     With ``active`` false the buffer is returned unchanged; the row is still written (with
     its old contents) so that no select over the whole buffer is needed under ``vmap``.
@@ -68,10 +82,10 @@ def add(buf: Replay, obs, action, reward, next_obs, done, active=True) -> Replay
         row = jnp.where(active, jnp.asarray(row, arr.dtype), arr[i])
         return jax.lax.dynamic_update_index_in_dim(arr, row, i, 0)
 
-    return _written(buf, put, (obs, action, reward, next_obs, done), 1, active)
+    return _written(buf, put, (obs, action, reward, next_obs, done), 1, active, preference)
 
 
-def add_many(buf: Replay, obs, action, reward, next_obs, done, active=True) -> Replay:
+def add_many(buf: Replay, obs, action, reward, next_obs, done, active=True, preference=None) -> Replay:
     """Write ``n`` transitions (leading axis ``n <= capacity``) at ``pos, pos + 1, ...`` (ring
     order), as ``n`` calls of :func:`add` would; inactive, the rows are written back unchanged."""
     n = obs.shape[0]
@@ -81,7 +95,7 @@ def add_many(buf: Replay, obs, action, reward, next_obs, done, active=True) -> R
         rows = jnp.where(active, jnp.asarray(rows, arr.dtype), arr[idx])
         return arr.at[idx].set(rows, unique_indices=True)
 
-    return _written(buf, put, (obs, action, reward, next_obs, done), n, active)
+    return _written(buf, put, (obs, action, reward, next_obs, done), n, active, preference)
 
 
 def drawn_rows(key, buf: Replay, batch_size: int):
@@ -111,7 +125,8 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batc
     this row's ``next_obs``; a reset after a timeout starts elsewhere). The ``m <= n`` rows
     taken give ``reward = sum_k gamma^k r_k`` (the vector), the last row's ``next_obs`` and
     ``done``, and ``discount = gamma^m``: the target is ``reward + discount (1 - done) Q'``.
-    Uncorrected for the behaviour policy, as in Rainbow and D4PG.
+    Uncorrected for the behaviour policy, as in Rainbow and D4PG. Where the buffer stores
+    preferences, the batch also holds each row's and the rows as one-step transitions.
     """
     capacity = buf.obs.shape[0]
     age = (buf.pos - 1 - idx) % capacity  # 0: the newest row
@@ -126,5 +141,10 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batc
         reward = reward + jnp.where(going, gamma ** k, 0.0)[:, None] * buf.reward[nxt]
         steps = steps + going.astype(jnp.int32)
         last = jnp.where(going, nxt, last)
-    return Batch(buf.obs[idx], buf.action[idx], reward, buf.next_obs[last], buf.done[last],
-                 jnp.power(jnp.float32(gamma), steps.astype(jnp.float32)))
+    discount = jnp.power(jnp.float32(gamma), steps.astype(jnp.float32))
+    obs, action = buf.obs[idx], buf.action[idx]
+    if buf.preference is None:
+        return Batch(obs, action, reward, buf.next_obs[last], buf.done[last], discount)
+    one_step = Batch(obs, action, buf.reward[idx], buf.next_obs[idx], buf.done[idx],
+                     jnp.full(idx.shape, gamma, jnp.float32))
+    return Batch(obs, action, reward, buf.next_obs[last], buf.done[last], discount, buf.preference[idx], one_step)

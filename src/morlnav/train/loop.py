@@ -226,7 +226,8 @@ def init_carry(agent: Agent, cfg: AgentSettings, params: EnvParams, seed, num_en
                                    envs.keys(jax.random.fold_in(k_agent, 1)), shared_fields=True)
     run = RunState(
         agent=agent_state,
-        replay=rb.init(cfg.buffer_size, params.observation_size + agent.critic_extra, agent.stored_action_dim),
+        replay=rb.init(cfg.buffer_size, params.observation_size + agent.critic_extra, agent.stored_action_dim,
+                       preference=agent.stores_preference),
         env_state=env_state, obs=obs, key=k_loop,
         total_steps=jnp.int32(0), episodes=jnp.int32(0),
     )
@@ -293,7 +294,11 @@ def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout
     t = Transition(stored_obs(agent, envs, params, run.obs, run.env_state), jnp.where(warm, rand_stored, expl_stored),
                    sim.info["reward_components"], stored_obs(agent, envs, params, sim.obs, sim.env_state),
                    done.astype(jnp.float32))
-    replay = rb.add(run.replay, *t, active=active) if envs.n == 1 else rb.add_many(run.replay, *t, active=active)
+    preference = None  # the episodes' preferences, where the replay keeps them
+    if agent.stores_preference:
+        preference, _ = over_envs(agent, envs, lambda s: (agent.preference(s), s), run.agent)
+    add = rb.add if envs.n == 1 else rb.add_many
+    replay = add(run.replay, *t, active=active, preference=preference)
     total_steps = run.total_steps + envs.n * active.astype(jnp.int32)
     n_updates = jnp.where(active, updates_due(cfg, run.total_steps, total_steps, replay.size), 0)
     most = max_updates_per_step(cfg, envs.n)
