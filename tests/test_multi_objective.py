@@ -298,7 +298,7 @@ def test_config_inherits_the_base_algorithm_and_checks_mo_settings():
     assert cfg.agent.lr == td3.agent.lr == 0.0003
     mo_ddpg, ddpg = (build_config(a, "B", preset="tuned") for a in ("mo-ddpg", "ddpg"))
     assert (mo_ddpg.agent.n_step, ddpg.agent.n_step) == (1, 5)  # MO-DDPG's own section pins what DDPG's sets
-    assert (cfg.agent.n_step, td3.agent.n_step) == (1, 5)  # and MO-TD3's what TD3's sets
+    assert (cfg.agent.n_step, td3.agent.n_step) == (1, 3)  # and MO-TD3's what TD3's sets
     envelope, dqn = (build_config(a, "B", preset="tuned") for a in ("envelope-dqn", "dqn"))
     assert (envelope.agent.lr, dqn.agent.lr) == (0.0001, 0.0003)  # a section overrides what it inherits
     assert build_config("envelope-dqn", "B").agent.double_dqn is True  # from the dqn section

@@ -48,10 +48,11 @@ td3:
     target_noise: 0.2
     target_noise_clip: 0.5
     policy_delay: 2
-    # 5-step returns, not 1 (2026-12-23, 5 seeds x 4000 episodes per stage, against `tuned` on the
-    # same CPU model the day before): suite success 96.2% against 92.2% on B and 93.2% against 87.8% on A, mover collisions
-    # halved on B (3.4% against 7.8%), the same smoothness (BENCHMARKS.md).
-    n_step: 5
+    # 3-step returns, not 1 (2026-12-23, 5 seeds x 4000 episodes per stage, against `tuned` on the
+    # same CPU model the day before): suite success 97.4% against 92.2% on B and 95.4% against
+    # 87.8% on A, mover collisions 2.4% against 7.8% on B; 5 steps gave 96.2% and 93.2%
+    # (BENCHMARKS.md).
+    n_step: 3
 # Multi-objective: the settings of the algorithm each extends (above), then these.
 mo-td3:
   agent:
