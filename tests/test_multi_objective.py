@@ -297,7 +297,8 @@ def test_config_inherits_the_base_algorithm_and_checks_mo_settings():
     assert cfg.train.pareto_every == 100 and cfg.agent.relabel_weights == 2
     assert cfg.agent.lr == td3.agent.lr == 0.0003
     mo_ddpg, ddpg = (build_config(a, "B", preset="tuned") for a in ("mo-ddpg", "ddpg"))
-    assert (mo_ddpg.agent.n_step, ddpg.agent.n_step) == (1, 5)  # MO-DDPG's own section pins what DDPG's sets
+    assert (mo_ddpg.agent.n_step, ddpg.agent.n_step) == (5, 5)  # MO-DDPG's own section sets it again,
+    assert mo_ddpg.agent.n_step_preferences == "behaviour"  # under the behaviour preference alone
     assert (cfg.agent.n_step, td3.agent.n_step) == (1, 3)  # and MO-TD3's what TD3's sets
     envelope, dqn = (build_config(a, "B", preset="tuned") for a in ("envelope-dqn", "dqn"))
     assert (envelope.agent.lr, dqn.agent.lr) == (0.0001, 0.0003)  # a section overrides what it inherits

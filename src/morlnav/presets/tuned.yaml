@@ -71,7 +71,13 @@ mo-td3:
 mo-ddpg:
   agent:
     relabel_weights: 2
-    n_step: 1  # DDPG's 5-step returns are not measured on MO-DDPG
+    # DDPG's 5-step returns, under the behaviour preference alone (2026-12-23, B, 5 seeds x
+    # 4000 episodes, against one-step the day before on the same CPU model): hypervolume
+    # 0.777 against 0.695, the safety-heavy point 95.4% success and 4.6% collisions against
+    # 68.8% and 19.4%, the safety sweep no longer inverted (Spearman -0.37 against +0.83),
+    # at 24% fewer steps (BENCHMARKS.md).
+    n_step: 5
+    n_step_preferences: behaviour
   train:
     pareto_every: 100
 envelope-dqn:
