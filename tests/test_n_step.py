@@ -184,10 +184,15 @@ def test_the_loops_buffer_yields_rows_that_end_where_its_episodes_ended():
     assert (want_steps == n).mean() > 0.5 and (want_steps < n).any()
 
 
-def test_a_run_with_n_step_returns_resumes_to_the_run_that_never_stopped(tmp_path):
-    def cfg(episodes, n_step=3):
-        return api.build_config("td3", "B", episodes=episodes, seeds=[0], settings={
-            **TINY, "agent.n_step": n_step, "train.checkpoint_every": 2, "train.num_envs": 2})
+@pytest.mark.parametrize(("algo", "own", "other"), [
+    ("td3", {}, {"agent.n_step": 1}),  # against one-step targets
+    # under the behaviour preference (the replay stores it), against n-step for every copy
+    ("mo-td3", {"agent.n_step_preferences": "behaviour"}, {"agent.n_step_preferences": "all"}),
+])
+def test_a_run_with_n_step_returns_resumes_to_the_run_that_never_stopped(tmp_path, algo, own, other):
+    def cfg(episodes, changed=None):
+        return api.build_config(algo, "B", episodes=episodes, seeds=[0], settings={
+            **TINY, "agent.n_step": 3, "train.checkpoint_every": 2, "train.num_envs": 2, **own, **(changed or {})})
 
     def rows(run):
         with open(run / "episodes.csv", newline="") as f:
@@ -197,8 +202,8 @@ def test_a_run_with_n_step_returns_resumes_to_the_run_that_never_stopped(tmp_pat
     half = api.train(cfg(2), tmp_path / "half", progress=False)
     api.train(cfg(4), half, resume=True, progress=False)
     assert rows(half) == rows(straight)
-    one_step = api.train(cfg(4, n_step=1), tmp_path / "one", progress=False)
-    losses = [[r["critic_loss"] for r in rows(run)] for run in (straight, one_step)]
+    changed = api.train(cfg(4, other), tmp_path / "other", progress=False)
+    losses = [[r["critic_loss"] for r in rows(run)] for run in (straight, changed)]
     assert any(x != "" for x in losses[0]) and losses[0] != losses[1]  # it updated, on other targets
 
 

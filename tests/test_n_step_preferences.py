@@ -5,18 +5,16 @@ one-step transition under fresh ones.
 
 The rows and the relabelled batch against hand-written values, MO-TD3's critic loss by
 hand on such a batch, the preferences the loop's buffer holds against the episodes' own
-records, a tiny run that resumes, the setting refused where it means nothing.
+records, the setting refused where it means nothing (the run that resumes is
+tests/test_n_step.py's).
 """
 
 from __future__ import annotations
-
-import csv
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import TINY
 
 from morlnav import api
 from morlnav.agents import make_agent, mo_td3
@@ -137,24 +135,6 @@ def test_the_loops_replay_holds_each_episodes_preference():
                 checked += 1
     assert checked > steps
     assert len({tuple(np.round(w, 6)) for w in stored[:steps * E]}) > 2
-
-
-def test_a_run_under_the_behaviour_preference_resumes_to_the_run_that_never_stopped(tmp_path):
-    def cfg(episodes, mode="behaviour"):
-        return api.build_config("mo-td3", "B", episodes=episodes, seeds=[0], settings={
-            **TINY, "agent.n_step": 3, "agent.n_step_preferences": mode, "train.num_envs": 2})
-
-    def rows(run):
-        with open(run / "episodes.csv", newline="") as f:
-            return [{k: v for k, v in r.items() if k != "wall_seconds"} for r in csv.DictReader(f)]
-
-    straight = api.train(cfg(4), tmp_path / "straight", progress=False)
-    half = api.train(cfg(2), tmp_path / "half", progress=False)
-    api.train(cfg(4), half, resume=True, progress=False)
-    assert rows(half) == rows(straight)
-    every = api.train(cfg(4, "all"), tmp_path / "all", progress=False)
-    losses = [[r["critic_loss"] for r in rows(run)] for run in (straight, every)]
-    assert any(x != "" for x in losses[0]) and losses[0] != losses[1]
 
 
 def test_n_step_preferences_is_refused_where_it_means_nothing_or_is_misspelt():
