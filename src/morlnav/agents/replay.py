@@ -141,10 +141,10 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batc
         reward = reward + jnp.where(going, gamma ** k, 0.0)[:, None] * buf.reward[nxt]
         steps = steps + going.astype(jnp.int32)
         last = jnp.where(going, nxt, last)
-    discount = jnp.power(jnp.float32(gamma), steps.astype(jnp.float32))
-    obs, action = buf.obs[idx], buf.action[idx]
+    batch = Batch(buf.obs[idx], buf.action[idx], reward, buf.next_obs[last], buf.done[last],
+                  jnp.power(jnp.float32(gamma), steps.astype(jnp.float32)))
     if buf.preference is None:
-        return Batch(obs, action, reward, buf.next_obs[last], buf.done[last], discount)
-    one_step = Batch(obs, action, buf.reward[idx], buf.next_obs[idx], buf.done[idx],
+        return batch
+    one_step = Batch(batch.obs, batch.action, buf.reward[idx], buf.next_obs[idx], buf.done[idx],
                      jnp.full(idx.shape, gamma, jnp.float32))
-    return Batch(obs, action, reward, buf.next_obs[last], buf.done[last], discount, buf.preference[idx], one_step)
+    return batch._replace(preference=buf.preference[idx], one_step=one_step)

@@ -61,7 +61,7 @@ mo-td3:
     # hypervolume 0.77 against 0.72, the safety sweep's collisions falling 11.2% -> 4.4-4.8%
     # (Spearman -0.90 against -0.03), smoothness |dw| 0.43 against 0.66-0.73 rad/s; A likewise.
     lr: 0.0003
-    # One-step returns, not TD3's 5 (2026-12-23, B, 5 seeds x 4000 episodes): with 5 the front
+    # One-step returns, not TD3's n-step ones (2026-12-23, B, 5 seeds x 4000 episodes): with 5 the front
     # grew a little (hypervolume 0.778 against 0.769, balanced success 97.0% against 95.0%),
     # but the safety weight stopped working: the sweep's collisions 6.0 -> 7.2% (Spearman
     # +0.32 against -0.83), the safety-heavy point 4.4% against 3.2% (BENCHMARKS.md).
