@@ -6,4 +6,4 @@ agent.gamma: {choices: [0.98, 0.99, 0.995]}
 agent.train_every: {choices: [2, 4, 8]}
 agent.batch_size: {choices: [128, 256]}
 agent.hidden: {choices: [[128, 128], [256, 256]]}
-agent.n_step: {choices: [1, 3, 5, 10]}  # n-step returns (5 in tuned for TD3)
+agent.n_step: {choices: [1, 3, 5, 10]}  # n-step returns (3 in tuned for TD3)
