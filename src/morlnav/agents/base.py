@@ -54,8 +54,15 @@ class MultiObjectiveSettings(AgentSettings):
 
 
 @dataclasses.dataclass(frozen=True)
-class MultiObjectiveNStepSettings(MultiObjectiveSettings):
-    """What a preference-conditioned learner with n-step returns (``n_step``) adds."""
+class MultiObjectiveActorCriticSettings(MultiObjectiveSettings):
+    """What the preference-conditioned actor-critics (MO-TD3, MO-DDPG) add: how the
+    preference enters their networks, and which preferences an n-step return trains."""
+
+    # "concat": the preference is four more inputs of the actor and the critics; "film": the
+    # networks read the observation alone and the preference scales and shifts each hidden
+    # layer (:mod:`morlnav.agents.networks`). An exported policy is a plain MLP, so a FiLM
+    # actor trains and evaluates but does not export.
+    conditioning: str = setting("concat", choices=("concat", "film"))
 
     # with n_step > 1, the preferences an n-step return is trained under: "all" (every
     # relabelled copy; the actions after the first were chosen for the behaviour preference,
@@ -68,6 +75,11 @@ class MultiObjectiveNStepSettings(MultiObjectiveSettings):
     def stores_preference(self) -> bool:
         """Whether the replay keeps each row's preference (n-step under the behaviour's)."""
         return getattr(self, "n_step", 1) > 1 and self.n_step_preferences == "behaviour"
+
+    @property
+    def film_dim(self) -> int:
+        """The preference inputs a FiLM network conditions on (0: concatenated instead)."""
+        return N_OBJECTIVES if self.conditioning == "film" else 0
 
 
 class Agent(NamedTuple):

@@ -1,6 +1,7 @@
 """MO-DDPG: one preference-conditioned DDPG for every trade-off of the four objectives.
 
-Actor ``pi(s, w)``, one critic ``Q(s, a, w)`` in R^N_OBJECTIVES; ``w`` drawn per episode from the
+Actor ``pi(s, w)``, one critic ``Q(s, a, w)`` in R^N_OBJECTIVES (``w`` appended to the state
+input, or with ``conditioning: film`` scaling and shifting their hidden layers); ``w`` drawn per episode from the
 whole simplex; each sampled transition relabelled with ``relabel_weights`` fresh
 preferences; vector target ``r + gamma (1 - done) Q'(s', pi'(s', w), w)``; the actor
 maximises ``w . Q`` (scaled components unscaled by :func:`~morlnav.agents.preferences.scalarise`).
@@ -19,7 +20,7 @@ from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
     Algorithm,
-    MultiObjectiveNStepSettings,
+    MultiObjectiveActorCriticSettings,
     actor_optimiser,
     bootstrap_discount,
     optimiser,
@@ -30,10 +31,10 @@ from morlnav.agents.base import (
 from morlnav.agents.ddpg import DDPGSettings
 from morlnav.agents.networks import (
     actor_apply,
+    actor_init,
     conditioned_actor_apply,
     critic_apply,
     critic_init,
-    mlp_init,
     soft_update,
     with_weights,
 )
@@ -44,7 +45,7 @@ ACT_DIM = 2
 
 
 @dataclasses.dataclass(frozen=True)
-class MODDPGSettings(DDPGSettings, MultiObjectiveNStepSettings):
+class MODDPGSettings(DDPGSettings, MultiObjectiveActorCriticSettings):
     """MO-DDPG's settings: DDPG's and the multi-objective ones."""
 
 
@@ -73,8 +74,8 @@ def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
 
     def init(key):
         k_a, k_c, k_w = jax.random.split(key, 3)
-        actor = mlp_init(k_a, [in_dim, *cfg.hidden, ACT_DIM])
-        critic = critic_init(k_c, in_dim, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES)
+        actor = actor_init(k_a, in_dim, cfg.hidden, ACT_DIM, film_dim=cfg.film_dim)
+        critic = critic_init(k_c, in_dim, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES, film_dim=cfg.film_dim)
         return MODDPGState(actor, critic, actor, critic, tx_actor.init(actor), tx.init(critic),
                            jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),
                            sample_weights(k_w, alpha=cfg.preference_alpha))

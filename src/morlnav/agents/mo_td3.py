@@ -1,7 +1,8 @@
 """MO-TD3: one preference-conditioned TD3 for every trade-off of the four objectives.
 
 - actor ``pi(s, w) -> a`` and twin critics ``Q_k(s, a, w)`` in R^N_OBJECTIVES (goal, safety, speed,
-  smoothness): the TD3 networks with the preference ``w`` appended to the state input;
+  smoothness): the TD3 networks with the preference ``w`` appended to the state input
+  (``conditioning: film``: ``w`` scales and shifts their hidden layers instead);
 - ``w`` is drawn per episode from the whole simplex (Dirichlet(1)) and steers exploration;
 - each sampled transition is relabelled with ``relabel_weights`` fresh preferences (the
   replay stores no weight: a transition is valid evidence under every preference);
@@ -27,7 +28,7 @@ from morlnav.agents import noise
 from morlnav.agents.base import (
     Agent,
     Algorithm,
-    MultiObjectiveNStepSettings,
+    MultiObjectiveActorCriticSettings,
     actor_optimiser,
     bootstrap_discount,
     optimiser,
@@ -37,10 +38,10 @@ from morlnav.agents.base import (
 )
 from morlnav.agents.networks import (
     actor_apply,
+    actor_init,
     conditioned_actor_apply,
     critic_apply,
     critic_init,
-    mlp_init,
     with_weights,
 )
 from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
@@ -58,7 +59,7 @@ ACT_DIM = 2
 
 
 @dataclasses.dataclass(frozen=True)
-class MOTD3Settings(TD3Settings, MultiObjectiveNStepSettings):
+class MOTD3Settings(TD3Settings, MultiObjectiveActorCriticSettings):
     """MO-TD3's settings: TD3's and the multi-objective ones."""
 
 
@@ -96,8 +97,9 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Age
 
     def init(key):
         k_a, k_c1, k_c2, k_w = jax.random.split(key, 4)
-        actor = mlp_init(k_a, [in_dim, *cfg.hidden, ACT_DIM])
-        critics = tuple(critic_init(k, in_dim + extra, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES)
+        actor = actor_init(k_a, in_dim, cfg.hidden, ACT_DIM, film_dim=cfg.film_dim)
+        critics = tuple(critic_init(k, in_dim + extra, ACT_DIM, cfg.hidden, out_dim=N_OBJECTIVES,
+                                    film_dim=cfg.film_dim)
                         for k in (k_c1, k_c2))
         return MOTD3State(actor, critics, actor, critics, tx_actor.init(actor), tx.init(critics),
                           jnp.zeros(ACT_DIM, jnp.float32), jnp.int32(0),

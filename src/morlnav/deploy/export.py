@@ -146,6 +146,9 @@ def export_policy(run_dir: str | Path, out: str | Path, *, seed_index: int = 0, 
     preference = None
     if agent.objectives > 1:
         preference = check_weights(NAMED_PREFERENCES["balanced"] if weights is None else weights)
+    if getattr(cfg.agent, "conditioning", "concat") == "film":
+        raise ExportError(f"{run_dir} was trained with agent.conditioning film: the exported runtime runs plain "
+                          "MLPs only; train with agent.conditioning concat (the default) to export")
     one = jax.tree.map(lambda x: np.asarray(x[seed_index]), policy_params)
     layers = _layers(one["net"] if agent.objectives > 1 else one)
     meta = policy_description(cfg, agent, layers, seed_index, preference)
