@@ -64,7 +64,9 @@ mo-td3:
     # One-step returns, not TD3's n-step ones (2026-12-23, B, 5 seeds x 4000 episodes): with 5 the front
     # grew a little (hypervolume 0.778 against 0.769, balanced success 97.0% against 95.0%),
     # but the safety weight stopped working: the sweep's collisions 6.0 -> 7.2% (Spearman
-    # +0.32 against -0.83), the safety-heavy point 4.4% against 3.2% (BENCHMARKS.md).
+    # +0.32 against -0.83), the safety-heavy point 4.4% against 3.2% (BENCHMARKS.md). Under the
+    # behaviour preference alone (n_step_preferences: behaviour) 5 steps gave Spearman -0.43 and
+    # 3 steps +0.09 (hypervolume 0.785, the best front, but the sweep a U).
     n_step: 1
   train:
     pareto_every: 100
