@@ -48,19 +48,31 @@ def mlp_apply(layers, x, final=None):
 def film_mlp_init(key, sizes: Sequence[int], cond_dim: int):
     """A FiLM network ``sizes[0] -> ... -> sizes[-1]`` whose last ``cond_dim`` inputs are the
     preference: the layers read the other ``sizes[0] - cond_dim``, and one linear map of the
-    preference per hidden layer gives that layer's scales and shifts (``2 x width`` outputs,
-    Xavier weights and zero biases, so ``1 + gamma`` starts near 1 and ``beta`` near 0)."""
+    preference per hidden layer gives that layer's scales and shifts (:func:`film_generators`:
+    zero biases, so ``1 + gamma`` starts near 1 and ``beta`` near 0)."""
     k_layers, k_film = jax.random.split(key)
-    hidden = list(sizes[1:-1])
-    film_keys = jax.random.split(k_film, len(hidden))
     return {"layers": mlp_init(k_layers, [sizes[0] - cond_dim, *sizes[1:]]),
-            "film": [dense_init(k, cond_dim, 2 * width, bias=0.0) for k, width in zip(film_keys, hidden, strict=True)]}
+            "film": film_generators(k_film, cond_dim, sizes[1:-1])}
+
+
+def film_generators(key, cond_dim: int, widths: Sequence[int]):
+    """One linear map of the preference per modulated layer of ``widths``: its scales and
+    shifts (``2 x width`` outputs), Xavier weights and zero biases."""
+    keys = jax.random.split(key, len(widths))
+    return [dense_init(k, cond_dim, 2 * width, bias=0.0) for k, width in zip(keys, widths, strict=True)]
 
 
 def film_layer(film, w, pre):
     """``relu((1 + gamma) * pre + beta)`` with ``[gamma, beta] = film(w)``."""
     gamma, beta = jnp.split(dense(film, w), 2, axis=-1)
     return jax.nn.relu((1.0 + gamma) * pre + beta)
+
+
+def _film_hidden(layers, films, w, h):
+    """``h`` through dense ``layers``, each modulated by its generator of ``films``."""
+    for layer, film in zip(layers, films, strict=True):
+        h = film_layer(film, w, dense(layer, h))
+    return h
 
 
 def _split_preference(film, x):
@@ -72,9 +84,7 @@ def film_mlp_apply(params, x, final=None):
     """A FiLM network (:func:`film_mlp_init`) on ``x`` = the inputs, then the preference."""
     h, w = _split_preference(params["film"], x)
     layers = params["layers"]
-    for layer, film in zip(layers[:-1], params["film"], strict=True):
-        h = film_layer(film, w, dense(layer, h))
-    h = dense(layers[-1], h)
+    h = dense(layers[-1], _film_hidden(layers[:-1], params["film"], w, h))
     return final(h) if final is not None else h
 
 
@@ -124,9 +134,7 @@ def critic_init(key, obs_dim: int, act_dim: int, hidden: Sequence[int], out_dim:
         "trunk": mlp_init(k_rest, [2 * branch, *hidden[1:], out_dim]),
     }
     if film_dim:
-        widths = [2 * branch, *hidden[1:]]
-        keys = jax.random.split(jax.random.fold_in(key, 1), len(widths))
-        params["film"] = [dense_init(k, film_dim, 2 * width, bias=0.0) for k, width in zip(keys, widths, strict=True)]
+        params["film"] = film_generators(jax.random.fold_in(key, 1), film_dim, [2 * branch, *hidden[1:]])
     return params
 
 
@@ -143,9 +151,7 @@ def _film_critic_apply(params, obs, action):
     joined = jnp.concatenate([dense(params["state"], obs), dense(params["action"], action)], axis=-1)
     h = film_layer(params["film"][0], w, joined)
     trunk = params["trunk"]
-    for layer, film in zip(trunk[:-1], params["film"][1:], strict=True):
-        h = film_layer(film, w, dense(layer, h))
-    return dense(trunk[-1], h)
+    return dense(trunk[-1], _film_hidden(trunk[:-1], params["film"][1:], w, h))
 
 
 def soft_update(target, online, tau: float):
