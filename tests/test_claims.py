@@ -15,6 +15,7 @@ from morlnav.evaluate.claims import (
     front_claims,
     per_seed_vector_return,
     sweep_spearman,
+    sweep_spearman_ci,
 )
 from morlnav.evaluate.suite import EPISODE_FIELDS
 
@@ -60,6 +61,29 @@ def test_spearman_of_the_safety_sweep_by_hand():
     assert math.isnan(sweep_spearman(w, [0.05] * 6))  # a flat sweep shows no trade-off
 
 
+def test_the_sweeps_spearman_and_its_bootstrap_interval_by_hand():
+    """Two seeds over a 3-point sweep. Seed A's collisions fall (rho -1); seed B's are
+    0.1, 0.3, 0.2 (ranks 1, 3, 2: rho 1 - 6 * 2 / 24 = +0.5). Their mean 0.2, 0.25, 0.15
+    (ranks 2, 3, 1: rho 1 - 6 * 6 / 24 = -0.5) is the point estimate. A resample is (A, A)
+    with probability 1/4 (-1), a mix with 1/2 (-0.5), (B, B) with 1/4 (+0.5): the 2.5th and
+    97.5th percentiles fall inside the outer quarters, so the interval is [-1, 0.5]."""
+    w = [0.0, 0.5, 1.0]
+    seeds = [[0.3, 0.2, 0.1], [0.1, 0.3, 0.2]]
+    got = sweep_spearman_ci(w, seeds)
+    assert got["spearman"] == pytest.approx(-0.5) == sweep_spearman(w, np.mean(seeds, axis=0))
+    assert got["low"] == pytest.approx(-1.0) and got["high"] == pytest.approx(0.5)
+    assert sweep_spearman_ci(w, seeds) == got  # a fixed bootstrap seed
+    # ties at their mean rank, as spearmanr: 0.2, 0.1, 0.1 -> ranks 3, 1.5, 1.5 against 1, 2, 3
+    tied = sweep_spearman_ci(w, [[0.2, 0.1, 0.1]] * 2)
+    assert tied == {"spearman": pytest.approx(-math.sqrt(3) / 2), "low": pytest.approx(-math.sqrt(3) / 2),
+                    "high": pytest.approx(-math.sqrt(3) / 2)}
+    # resamples with a flat sweep have no correlation and are left out; all flat: no interval
+    flat = sweep_spearman_ci(w, [[0.1, 0.1, 0.1]] * 3)
+    assert math.isnan(flat["spearman"]) and math.isnan(flat["low"]) and math.isnan(flat["high"])
+    with pytest.raises(ValueError, match=r"per_seed_collisions must be \(seeds, 3 weights\); got shape \(2, 2\)"):
+        sweep_spearman_ci(w, [[0.1, 0.2], [0.2, 0.1]])
+
+
 def agg(mean):
     return {"mean": mean, "ci95": 0.0, "n": 2}
 
@@ -75,8 +99,8 @@ def synthetic_front(safety=(0.92, 0.02), sweep_collisions=(0.1, 0.0)):
             c = sweep_collisions[i - 4]
         if i == 6 + list(NAMED_PREFERENCES).index("safety"):
             s, c = safety
-        prefs.append({"w": w.tolist(), "across_seeds": {"success_rate": agg(s), "collision_rate": agg(c),
-                                                        "timeout_rate": agg(1 - s - c)}})
+        across = {"success_rate": agg(s), "collision_rate": agg(c), "timeout_rate": agg(1 - s - c)}
+        prefs.append({"w": w.tolist(), "per_seed": {"collision_rate": [c, c]}, "across_seeds": across})
     points = [[WORSE] + [P] * (len(weights) - 1)] * 2
     return {"weights": weights.tolist(), "preferences": prefs, "front": {"points": points}}
 
@@ -88,7 +112,7 @@ def test_front_claims_met_at_their_thresholds_and_missed_beyond():
     got = front_claims(front, {"td3": np.array([Q_MET, Q_MET]), "dqn": np.array([Q_BEATS, Q_BEATS])}, grid=1, sweep=2)
     assert got["safety_heavy"]["met"]  # 92% success, 2% collisions: exactly at the threshold
     assert got["sweep"] == {"w_safety": [0.0, 1.0], "collision_rate": [0.1, 0.0], "spearman": pytest.approx(-1.0),
-                            "met": True}
+                            "spearman_low": pytest.approx(-1.0), "spearman_high": pytest.approx(-1.0), "met": True}
     assert got["dominance"]["td3"] == {"margin": pytest.approx(0.0), "low": pytest.approx(0.0),
                                        "high": pytest.approx(0.0), "met": True}
     assert got["dominance"]["dqn"]["margin"] == pytest.approx(-0.1) and not got["dominance"]["dqn"]["met"]

@@ -21,9 +21,10 @@ import yaml
 from typer.testing import CliRunner
 
 from morlnav import api
+from morlnav.agents.preferences import weight_grid
 from morlnav.cli.main import app
 from morlnav.evaluate import pareto
-from morlnav.evaluate.claims import claim_weights, per_seed_vector_return
+from morlnav.evaluate.claims import CLAIM_GRID, CLAIM_SWEEP, claim_weights, per_seed_vector_return, sweep_spearman_ci
 from morlnav.evaluate.statistics import iqm_ci
 from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
 from morlnav.experiment.cells import read_progress
@@ -456,6 +457,12 @@ def test_report_has_every_figure_and_table(report):
     assert claims["dominance"]["td3_empty_tuned"]["margin"] == pytest.approx(want)
     assert claims["dominance"]["td3_empty_tuned"]["met"] == (want >= 0)
     assert claims["steps_per_seed"] == results["cells"]["mo-td3_empty_tuned"]["env_steps"] / 2
+    n_grid = len(weight_grid(CLAIM_GRID))  # the sweep's Spearman and its interval from the front's per-seed rates
+    swept = front["preferences"][n_grid:n_grid + CLAIM_SWEEP]
+    want = sweep_spearman_ci(claims["sweep"]["w_safety"], np.array([p["per_seed"]["collision_rate"] for p in swept]).T)
+    assert [claims["sweep"][k] for k in ("spearman", "spearman_low", "spearman_high")] == pytest.approx(
+        [want["spearman"], want["low"], want["high"]], nan_ok=True)
+    assert "| Spearman [95% CI] |" in md
     verdict = claims_verdict(results["claims"])
     assert verdict.startswith("**Verdict**") and ("**does not hold**" in verdict) == (not claims["met"])
     assert verdict.split("), ")[-1].split(" (")[0] in md  # "**holds** for ..." or "**does not hold** for ..."

@@ -6,7 +6,8 @@ A multi-objective learner is worth its cost if its one model, steered by a prefe
   :data:`SAFETY_MAX_COLLISIONS` collisions with at least :data:`SAFETY_MIN_SUCCESS` success;
 - **obeys the preference**: over the safety sweep (the safety weight from 0 to 1, the other
   weights sharing the rest) the collision rate falls, Spearman's rank correlation between
-  weight and collision rate at most :data:`SPEARMAN_MAX`;
+  weight and collision rate at most :data:`SPEARMAN_MAX` (its interval, as the margin's below,
+  from the bootstrap over seeds: :func:`sweep_spearman_ci`);
 - **is no worse than a scalar-reward agent**: some point of its front dominates or meets
   each single-objective agent, the dominance margin
   (:func:`morlnav.evaluate.pareto.dominance_margin`) at least 0. Its interval comes from
@@ -22,7 +23,7 @@ preferences, all in one compiled suite (:func:`morlnav.evaluate.run.evaluate_fro
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import spearmanr
+from scipy.stats import rankdata, spearmanr
 
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
 from morlnav.evaluate.pareto import FRONT_METRICS, dominance_margins, front_metrics
@@ -37,7 +38,8 @@ SPEARMAN_MAX = -0.9
 RESAMPLES = 2000
 
 __all__ = ["CLAIM_GRID", "CLAIM_SWEEP", "SAFETY_MAX_COLLISIONS", "SAFETY_MIN_SUCCESS", "SPEARMAN_MAX",
-           "claim_weights", "dominance_margin_ci", "front_claims", "per_seed_vector_return", "sweep_spearman"]
+           "claim_weights", "dominance_margin_ci", "front_claims", "per_seed_vector_return", "sweep_spearman",
+           "sweep_spearman_ci"]
 
 
 def claim_weights(grid: int = CLAIM_GRID, sweep: int = CLAIM_SWEEP) -> np.ndarray:
@@ -73,10 +75,8 @@ def dominance_margin_ci(front_points, agent_points, resamples: int = RESAMPLES, 
     f_idx = rng.integers(0, front.shape[0], (resamples, front.shape[0]))
     a_idx = rng.integers(0, agent.shape[0], (resamples, agent.shape[0]))
     boot = dominance_margins(front[f_idx].mean(axis=1), agent[a_idx].mean(axis=1))
-    tail = (1 - level) / 2 * 100
-    low, high = np.percentile(boot, [tail, 100 - tail])
-    return {"margin": float(dominance_margins(front.mean(axis=0), agent.mean(axis=0))), "low": float(low),
-            "high": float(high)}
+    low, high = _percentile_interval(boot, level)
+    return {"margin": float(dominance_margins(front.mean(axis=0), agent.mean(axis=0))), "low": low, "high": high}
 
 
 def sweep_spearman(safety_weights, collision_rates) -> float:
@@ -86,6 +86,43 @@ def sweep_spearman(safety_weights, collision_rates) -> float:
     if np.ptp(w) == 0 or np.ptp(c) == 0:
         return float("nan")
     return float(spearmanr(w, c).statistic)
+
+
+def _percentile_interval(boot: np.ndarray, level: float) -> tuple[float, float]:
+    tail = (1 - level) / 2 * 100
+    low, high = np.percentile(boot, [tail, 100 - tail])
+    return float(low), float(high)
+
+
+def sweep_spearman_ci(safety_weights, per_seed_collisions, resamples: int = RESAMPLES, level: float = 0.95,
+                      seed: int = 0) -> dict[str, float]:
+    """The sweep's Spearman (:func:`sweep_spearman` of the seed-mean collision rates) and its
+    percentile bootstrap interval: each resample draws the seeds with replacement and
+    correlates the weights with that resample's mean collision rates.
+
+    ``per_seed_collisions``: ``(S, P)``, per seed the collision rate at each of the ``P``
+    weights. A resample whose collision rates are all equal has no rank correlation and is
+    left out of the interval; NaN bounds if every resample is."""
+    w = np.asarray(safety_weights, np.float64)
+    per_seed = np.asarray(per_seed_collisions, np.float64)
+    if per_seed.ndim != 2 or per_seed.shape[1] != len(w) or per_seed.shape[0] < 1:
+        raise ValueError(f"per_seed_collisions must be (seeds, {len(w)} weights); got shape {per_seed.shape}")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1); got {level}")
+    rho = sweep_spearman(w, per_seed.mean(axis=0))
+    idx = np.random.default_rng(seed).integers(0, per_seed.shape[0], (resamples, per_seed.shape[0]))
+    boot = per_seed[idx].mean(axis=1)  # (resamples, P)
+    # Spearman = Pearson of the ranks (ties at their mean rank, as spearmanr), for every resample at once
+    rw = rankdata(w) - (len(w) + 1) / 2
+    rc = rankdata(boot, axis=1)
+    rc -= rc.mean(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = (rc @ rw) / np.sqrt((rc ** 2).sum(axis=1) * (rw ** 2).sum())
+    r = r[np.isfinite(r) & (np.ptp(boot, axis=1) > 0)]
+    if np.ptp(w) == 0 or r.size == 0:
+        return {"spearman": rho, "low": float("nan"), "high": float("nan")}
+    low, high = _percentile_interval(r, level)
+    return {"spearman": rho, "low": low, "high": high}
 
 
 def front_claims(front: dict, against: dict[str, np.ndarray], grid: int = CLAIM_GRID,
@@ -109,7 +146,7 @@ def front_claims(front: dict, against: dict[str, np.ndarray], grid: int = CLAIM_
     swept = prefs[n_grid:n_grid + n_sweep]
     w_safety = [float(p["w"][1]) for p in swept]
     collisions = [float(p["across_seeds"]["collision_rate"]["mean"]) for p in swept]
-    rho = sweep_spearman(w_safety, collisions)
+    rho = sweep_spearman_ci(w_safety, np.array([p["per_seed"]["collision_rate"] for p in swept]).T)
     points = np.asarray(front["front"]["points"], np.float64)  # (S, W, 4)
     per_seed = {m: [] for m in FRONT_METRICS}
     for seed_points in points[:, :n_grid]:
@@ -124,8 +161,9 @@ def front_claims(front: dict, against: dict[str, np.ndarray], grid: int = CLAIM_
         d = dominance_margin_ci(points, agent)
         dominance[name] = {**d, "met": d["margin"] >= 0}
     out = {"safety_heavy": safe,
-           "sweep": {"w_safety": w_safety, "collision_rate": collisions, "spearman": rho,
-                     "met": bool(np.isfinite(rho) and rho <= SPEARMAN_MAX)},
+           "sweep": {"w_safety": w_safety, "collision_rate": collisions, "spearman": rho["spearman"],
+                     "spearman_low": rho["low"], "spearman_high": rho["high"],
+                     "met": bool(np.isfinite(rho["spearman"]) and rho["spearman"] <= SPEARMAN_MAX)},
            "grid": quality, "dominance": dominance}
     out["met"] = bool(safe["met"] and out["sweep"]["met"] and all(d["met"] for d in dominance.values()))
     return out

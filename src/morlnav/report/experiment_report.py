@@ -564,17 +564,19 @@ def _claims_table(stage: str, multi: list[_CellResults], claims: dict[str, dict]
         rows.append([c.name, _fmt(k["steps_per_seed"]), _pct(safe["success_rate"]), _pct(safe["collision_rate"]),
                      "met" if safe["met"] else "**not met**",
                      " → ".join(format_number(x, 1, True) for x in sweep["collision_rate"]),
-                     f"{_fmt(sweep['spearman'], 2)} ({'met' if sweep['met'] else '**not met**'})",
+                     f"{_fmt(sweep['spearman'], 2)} [{_fmt(sweep['spearman_low'], 2)}, "
+                     f"{_fmt(sweep['spearman_high'], 2)}] ({'met' if sweep['met'] else '**not met**'})",
                      format_mean_ci(grid["hypervolume"], digits=3), format_mean_ci(grid["expected_utility"], digits=3)])
     w = " → ".join(format_number(x, 1) for x in claims[multi[0].name]["sweep"]["w_safety"])
     return Table(f"Multi-objective claims, stage {stage}",
                  ["agent", "steps per seed", "safety-heavy success", "safety-heavy collisions", "target",
-                  f"collisions over the safety sweep (weight {w})", "Spearman", "hypervolume", "EU"],
+                  f"collisions over the safety sweep (weight {w})", "Spearman [95% CI]", "hypervolume", "EU"],
                  rows, f"claims-{stage}",
                  f"Safety-heavy: the preference (0.1, 0.7, 0.1, 0.1), target at most "
                  f"{format_number(SAFETY_MAX_COLLISIONS, 0, True)} collisions with at least "
                  f"{format_number(SAFETY_MIN_SUCCESS, 0, True)} success; the sweep's target a Spearman rank "
-                 f"correlation of at most {_fmt(SPEARMAN_MAX, 1)}; hypervolume and expected utility over the "
+                 f"correlation of at most {_fmt(SPEARMAN_MAX, 1)} (its interval the percentile bootstrap over "
+                 f"seeds); hypervolume and expected utility over the "
                  f"{len(weight_grid(CLAIM_GRID))}-preference grid (normalised returns; mean ± 95% CI over seeds).")
 
 

@@ -46,7 +46,8 @@ def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
     lines = [f"safety-heavy: {safe['success_rate']['mean']:.1%} success, {safe['collision_rate']['mean']:.1%} "
              f"collisions (<= {SAFETY_MAX_COLLISIONS:.0%} with >= {SAFETY_MIN_SUCCESS:.0%}: {ok(safe['met'])})",
              f"safety sweep: collisions {' -> '.join(f'{c:.1%}' for c in sweep['collision_rate'])}, Spearman "
-             f"{sweep['spearman']:+.2f} (<= {SPEARMAN_MAX}: {ok(sweep['met'])})"]
+             f"{sweep['spearman']:+.2f} [{sweep['spearman_low']:+.2f}, {sweep['spearman_high']:+.2f}] "
+             f"(<= {SPEARMAN_MAX}: {ok(sweep['met'])})"]
     for key, d in claims["dominance"].items():
         lines.append(f"{labels[key]}: dominance margin {d['margin']:+.4f} [{d['low']:+.4f}, {d['high']:+.4f}] "
                      f"(>= 0: {ok(d['met'])})")
