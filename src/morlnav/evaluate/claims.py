@@ -27,6 +27,7 @@ from scipy.stats import rankdata, spearmanr
 
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
 from morlnav.evaluate.pareto import FRONT_METRICS, dominance_margins, front_metrics
+from morlnav.evaluate.statistics import percentile_interval
 from morlnav.evaluate.suite import mean_ci95
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -75,7 +76,7 @@ def dominance_margin_ci(front_points, agent_points, resamples: int = RESAMPLES, 
     f_idx = rng.integers(0, front.shape[0], (resamples, front.shape[0]))
     a_idx = rng.integers(0, agent.shape[0], (resamples, agent.shape[0]))
     boot = dominance_margins(front[f_idx].mean(axis=1), agent[a_idx].mean(axis=1))
-    low, high = _percentile_interval(boot, level)
+    low, high = percentile_interval(boot, level)
     return {"margin": float(dominance_margins(front.mean(axis=0), agent.mean(axis=0))), "low": low, "high": high}
 
 
@@ -86,12 +87,6 @@ def sweep_spearman(safety_weights, collision_rates) -> float:
     if np.ptp(w) == 0 or np.ptp(c) == 0:
         return float("nan")
     return float(spearmanr(w, c).statistic)
-
-
-def _percentile_interval(boot: np.ndarray, level: float) -> tuple[float, float]:
-    tail = (1 - level) / 2 * 100
-    low, high = np.percentile(boot, [tail, 100 - tail])
-    return float(low), float(high)
 
 
 def sweep_spearman_ci(safety_weights, per_seed_collisions, resamples: int = RESAMPLES, level: float = 0.95,
@@ -121,7 +116,7 @@ def sweep_spearman_ci(safety_weights, per_seed_collisions, resamples: int = RESA
     r = r[np.isfinite(r) & (np.ptp(boot, axis=1) > 0)]
     if np.ptp(w) == 0 or r.size == 0:
         return {"spearman": rho, "low": float("nan"), "high": float("nan")}
-    low, high = _percentile_interval(r, level)
+    low, high = percentile_interval(r, level)
     return {"spearman": rho, "low": low, "high": high}
 
 

@@ -65,14 +65,19 @@ def stratified_bootstrap(scores, *, reps: int = BOOTSTRAP_REPS, seed: int = BOOT
     return _trimmed_rows(pooled)
 
 
+def percentile_interval(samples, level: float) -> tuple[float, float]:
+    """The ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles of bootstrap ``samples``:
+    the percentile interval at confidence ``level`` (which the caller has checked)."""
+    low, high = np.percentile(samples, [50 * (1 - level), 50 * (1 + level)])
+    return float(low), float(high)
+
+
 def stratified_bootstrap_ci(scores, *, level: float = 0.95, reps: int = BOOTSTRAP_REPS,
                             seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
     """The percentile interval ``(low, high)`` of the IQM at confidence ``level``."""
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1); got {level}")
-    samples = stratified_bootstrap(scores, reps=reps, seed=seed)
-    low, high = np.percentile(samples, [50 * (1 - level), 50 * (1 + level)])
-    return float(low), float(high)
+    return percentile_interval(stratified_bootstrap(scores, reps=reps, seed=seed), level)
 
 
 def iqm_ci(scores, *, level: float = 0.95, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED) -> dict:
@@ -90,5 +95,5 @@ def format_iqm_ci(agg: dict, percent: bool = False, digits: int = 1) -> str:
             f"{agg['high'] * scale:.{digits}f}]")
 
 
-__all__ = ["BOOTSTRAP_REPS", "format_iqm_ci", "iqm", "iqm_ci", "stratified_bootstrap",
-                          "stratified_bootstrap_ci"]
+__all__ = ["BOOTSTRAP_REPS", "format_iqm_ci", "iqm", "iqm_ci", "percentile_interval", "stratified_bootstrap",
+           "stratified_bootstrap_ci"]
