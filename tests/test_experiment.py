@@ -5,6 +5,7 @@ nothing, a changed grid is refused unless --force, and the bad inputs."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import re
@@ -28,6 +29,7 @@ from morlnav.evaluate.claims import CLAIM_GRID, CLAIM_SWEEP, claim_weights, per_
 from morlnav.evaluate.statistics import iqm_ci
 from morlnav.experiment import load_spec, parse_spec, read_experiment, shipped_specs
 from morlnav.experiment.cells import read_progress
+from morlnav.experiment.runner import longest_first, remaining_work
 from morlnav.report.experiment_report import claims_verdict, machines_note
 from morlnav.runs import rundir
 from morlnav.runs.config import ConfigError
@@ -184,6 +186,24 @@ def test_local_backend_gives_the_episodes_of_train(local_grid, direct):
         assert len(ours) == 12 and ours == rows_without_wall(path)
         assert read_progress(root / "out" / name)["episodes"] == 6
     assert "dqn_empty_tuned: done" in done.stdout and "2 trained now" in done.stdout
+    # TD3's cell costs more than DQN's: it starts first, though the grid names it second.
+    assert done.stdout.index("td3_empty_tuned: started") < done.stdout.index("dqn_empty_tuned: started")
+
+
+def test_cells_start_costliest_first(tmp_path, direct):
+    exp = load_spec(tiny_spec(tmp_path / "grid.yaml", algorithms=("dqn", "td3", "mo-td3"), episodes=12))
+    dqn, td3, mo_td3 = exp.cells
+    # Nothing trained: seeds (2) x episodes (12) x the algorithm's relative cost (1, 1.5, 5).
+    assert [remaining_work(tmp_path, c) for c in exp.cells] == [24.0, 36.0, 120.0]
+    assert longest_first(tmp_path, list(exp.cells)) == [mo_td3, td3, dqn]
+    # `direct`'s cells hold checkpoints at 6 episodes: half of these cells' 12 is left.
+    trained = next(iter(direct.values())).parent.parent
+    assert [remaining_work(trained, c) for c in (dqn, td3)] == [12.0, 18.0]
+    six = load_spec(tiny_spec(tmp_path / "six.yaml", episodes=6))
+    assert [remaining_work(trained, c) for c in six.cells] == [0.0, 0.0]  # finished: nothing left
+    twin = dataclasses.replace(dqn, name="twin")
+    assert longest_first(tmp_path, [dqn, twin]) == [dqn, twin]  # ties keep the grid's order
+    assert longest_first(tmp_path, [twin, dqn]) == [twin, dqn]
 
 
 def test_a_finished_grid_trains_nothing(local_grid):

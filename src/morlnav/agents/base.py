@@ -213,7 +213,10 @@ class Algorithm:
     - ``settings``: its settings dataclass (an :class:`AgentSettings` subclass, fields made
       with :func:`morlnav.settings.setting`);
     - ``extends``: the algorithm whose preset sections apply first (``td3`` for ``mo-td3``);
-    - ``multi_objective``: learns the vector reward with one preference-conditioned model.
+    - ``multi_objective``: learns the vector reward with one preference-conditioned model;
+    - ``relative_cost``: a seed-episode's training time relative to DQN's, measured under
+      ``tuned`` (docs/BENCHMARKS.md); the experiment runner starts a grid's costliest cells
+      first with it, and nothing else reads it.
     """
 
     name: str
@@ -221,3 +224,4 @@ class Algorithm:
     settings: type = AgentSettings
     extends: str | None = None
     multi_objective: bool = False
+    relative_cost: float = 1.0

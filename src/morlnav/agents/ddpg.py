@@ -105,4 +105,4 @@ def make(cfg: DDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("ddpg", make, DDPGSettings)
+ALGORITHM = Algorithm("ddpg", make, DDPGSettings, relative_cost=1.2)

@@ -156,4 +156,5 @@ def make(cfg: EnvelopeSettings, obs_size: int = OBS_SIZE) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("envelope-dqn", make, EnvelopeSettings, extends="dqn", multi_objective=True)
+ALGORITHM = Algorithm("envelope-dqn", make, EnvelopeSettings, extends="dqn", multi_objective=True,
+                      relative_cost=2.5)

@@ -119,4 +119,5 @@ def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
     )
 
 
-ALGORITHM = Algorithm("mo-ddpg", make, MODDPGSettings, extends="ddpg", multi_objective=True)
+ALGORITHM = Algorithm("mo-ddpg", make, MODDPGSettings, extends="ddpg", multi_objective=True,
+                      relative_cost=2.0)

@@ -151,4 +151,5 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Age
     )
 
 
-ALGORITHM = Algorithm("mo-td3", make, MOTD3Settings, extends="td3", multi_objective=True)
+ALGORITHM = Algorithm("mo-td3", make, MOTD3Settings, extends="td3", multi_objective=True,
+                      relative_cost=5.0)

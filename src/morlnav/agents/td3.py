@@ -150,4 +150,4 @@ def make(cfg: TD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Agent
     )
 
 
-ALGORITHM = Algorithm("td3", make, TD3Settings)
+ALGORITHM = Algorithm("td3", make, TD3Settings, relative_cost=1.5)

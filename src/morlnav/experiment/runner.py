@@ -5,6 +5,7 @@ checkpoints (every episode of every cell ends up in its ``episodes.csv`` exactly
 run killed mid-segment resumes from its checkpoint, dropping the rows written after it).
 Ctrl-C once: every running cell finishes and saves the segment it is in, no new cell
 starts; twice: the workers stop at once, each run keeping what its last checkpoint holds.
+Cells start costliest first (:func:`longest_first`); results and reports keep the grid's order.
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ from pathlib import Path
 
 from rich.console import Console
 
+from morlnav.agents import get_algorithm
 from morlnav.experiment.backends import CellResult, LocalBackend, Monitor, RayBackend
-from morlnav.experiment.cells import STOP, is_finished
+from morlnav.experiment.cells import STOP, episodes_done, is_finished
 from morlnav.experiment.directory import check_directory, write_experiment
 from morlnav.experiment.progress import GridProgress
-from morlnav.experiment.spec import Experiment
+from morlnav.experiment.spec import Cell, Experiment
 from morlnav.runs.config import ConfigError
 
 
@@ -60,6 +62,21 @@ class _Interrupts:
             signal.signal(signal.SIGINT, old)
 
 
+def remaining_work(out: Path, cell: Cell) -> float:
+    """The cell's training still to do, in DQN seed-episodes: its seeds x the episodes its newest
+    checkpoint has not reached x its algorithm's ``relative_cost``. An estimate: only the order
+    cells start in depends on it."""
+    left = max(0, cell.config.episodes - episodes_done(out / cell.name))
+    return len(cell.config.seeds) * left * get_algorithm(cell.config.algo).relative_cost
+
+
+def longest_first(out: Path, cells: list[Cell]) -> list[Cell]:
+    """``cells`` with the most remaining work first, ties in the grid's order: on a pool of
+    workers the costliest cell, started last, would alone set the grid's wall-clock (the
+    longest-processing-time-first rule of scheduling)."""
+    return sorted(cells, key=lambda c: remaining_work(out, c), reverse=True)  # stable: ties keep their order
+
+
 def run_experiment(experiment: Experiment, out: str | Path, *, backend: LocalBackend | RayBackend | None = None,
                    retries: int = 2, force: bool = False, console: Console | None = None,
                    live: bool | None = None) -> list[CellResult]:
@@ -77,7 +94,7 @@ def run_experiment(experiment: Experiment, out: str | Path, *, backend: LocalBac
     with backend.session():  # Ray connects here: a cluster that refuses leaves nothing written
         write_experiment(out, experiment)
         (out / STOP).unlink(missing_ok=True)
-        todo = [c for c in experiment.cells if not is_finished(out / c.name, c.config)]
+        todo = longest_first(out, [c for c in experiment.cells if not is_finished(out / c.name, c.config)])
         finished = [CellResult(c.name, "done", 0, "finished earlier") for c in experiment.cells if c not in todo]
         with GridProgress(out, list(experiment.cells), console, live) as monitor:
             for r in finished:
