@@ -468,7 +468,8 @@ def experiment(
     done = [r for r in results if r.status == "done"]
     trained = sum(r.attempts > 0 for r in done)
     stopped = len(results) - len(done)  # asked to stop (DIR/.stop) before they finished
-    console.print(f"experiment {escape(grid.name)}: {len(done)} cells done ({trained} trained now, "
+    cells = "cell" if len(done) == 1 else "cells"
+    console.print(f"experiment {escape(grid.name)}: {len(done)} {cells} done ({trained} trained now, "
                   f"{len(done) - trained} finished earlier)"
                   + (f", {stopped} stopped (their completed segments kept; run the same command again to "
                      "continue)" if stopped else "") + f" in {escape(str(out))}")
