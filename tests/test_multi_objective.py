@@ -37,8 +37,10 @@ from morlnav.api import train
 from morlnav.cli.main import app
 from morlnav.evaluate import pareto
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.files import write_csv
 from morlnav.runs import WEIGHT_COLUMNS, rundir
 from morlnav.runs.config import ConfigError, build_config
+from morlnav.runs.machine import MACHINE_COLUMNS, describe_machine, read_machines, this_machine
 from morlnav.sim.core import OBS_SIZE
 
 cli = CliRunner()
@@ -452,6 +454,18 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
     assert [(r["algo"], r["preference"]) for r in result["rows"]] == [
         ("td3", None), ("mo-td3", "balanced"), ("mo-td3", "safety"), ("mo-td3", "speed")]
     assert len(read_csv(tmp_path / "c.csv")) == 4
+    assert result["machines_warning"] is None and "warning" not in res.output  # both trained here
+    here = describe_machine(this_machine(), cores=False)
+    assert list(result["trained_on"].values()) == [[here], [here]]
+    # the same single-objective run as if trained on another CPU type: a warning naming both
+    foreign = tmp_path / "foreign"
+    shutil.copytree(so_dir, foreign)
+    rows = read_machines(foreign / "machines.csv")
+    write_csv(foreign / "machines.csv", MACHINE_COLUMNS,
+              [[str(r[c]) for c in MACHINE_COLUMNS] for r in [{**rows[0], "cpu": "Another CPU"}]])
+    res = cli.invoke(app, ["compare", str(foreign), str(mo_dir), "--episodes", "2", "--preferences", "balanced"])
+    assert res.exit_code == 0, res.output
+    assert "warning: these runs were trained on 2 machine types" in res.output and "Another CPU" in res.output
     assert_one_line_error(cli.invoke(app, ["compare", str(mo_dir), "--preferences", "careful"]), "careful")
 
     out = tmp_path / "pareto"
@@ -478,9 +492,16 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
     shutil.copytree(mo_dir, copy)
     (tmp_path / "cwd").mkdir()
     monkeypatch.chdir(tmp_path / "cwd")  # where the old default, ./pareto, would have gone
-    res = cli.invoke(app, ["pareto", str(copy), "--grid", "1", "--sweep", "3", "--episodes", "2"])
+    res = cli.invoke(app, ["pareto", str(copy), "--against", str(foreign), "--grid", "1", "--sweep", "3",
+                           "--episodes", "2"])
     assert res.exit_code == 0, res.output
-    beside = json.loads((copy / "pareto" / "pareto.json").read_text())["front"]
+    assert report["machines_warning"] is None  # the first report: both runs trained here
+    assert "warning: these runs were trained on 2 machine types" in res.output
+    written = json.loads((copy / "pareto" / "pareto.json").read_text())
+    assert written["trained_on"][str(copy)] == [here] and "Another CPU" in written["machines_warning"]
+    (foreign_type,) = written["trained_on"][str(foreign)]
+    assert foreign_type.startswith("Another CPU")
+    beside = written["front"]
     assert beside.pop("run")["dir"] == str(copy)
     assert beside == {k: v for k, v in report["front"].items() if k != "run"}  # the same evaluation
     assert list((tmp_path / "cwd").iterdir()) == []

@@ -22,9 +22,19 @@ from morlnav import api
 from morlnav.agents import ALGORITHMS, with_preference
 from morlnav.cli.main import app
 from morlnav.evaluate.compare import write_compare_csv
+from morlnav.files import write_csv
 from morlnav.runs import CheckpointError, RunWarning, load_policy, read_config
 from morlnav.runs import checkpoint as ckpt
-from morlnav.runs.machine import _cpuinfo, describe_machine, read_machines, this_machine, trained_on
+from morlnav.runs.machine import (
+    MACHINE_COLUMNS,
+    _cpuinfo,
+    describe_machine,
+    mixed_machines_warning,
+    read_machines,
+    run_machine_types,
+    this_machine,
+    trained_on,
+)
 from morlnav.runs.policy import agent_states_from_checkpoint, read_policy
 from morlnav.runs.rundir import existing_run_files
 from morlnav.train.runner import Trainer
@@ -262,6 +272,25 @@ def test_trained_on_joins_the_processes_of_one_machine_and_names_the_unrecorded_
     assert trained_on([], 40) == [(1, 40, None)]
     fewer = {**a, "cores": 1}  # shown apart (the report does not count it as another machine)
     assert trained_on([{"episode": 1, **a}, {"episode": 11, **fewer}], 20) == [(1, 10, a), (11, 20, fewer)]
+
+
+def test_runs_of_two_machine_types_get_one_warning_line_naming_each_type_and_its_runs(tmp_path):
+    a = {"cpu": "A", "features": "avx2", "cores": 2, "device": "cpu", "jax": "1", "jaxlib": "1", "python": "3"}
+    b = {**a, "cpu": "B"}
+    for name, rows in {"r1": [(1, a)], "r2": [(1, {**a, "cores": 1}), (11, b)]}.items():
+        (tmp_path / name).mkdir()
+        write_csv(tmp_path / name / "machines.csv", MACHINE_COLUMNS,
+                  [[str(first), *(str(m[c]) for c in MACHINE_COLUMNS[1:])] for first, m in rows])
+    (tmp_path / "r3").mkdir()  # a run older than machines.csv
+    types = {name: run_machine_types(tmp_path / name) for name in ("r1", "r2", "r3")}
+    # the cores are not another type: they do not change XLA's code
+    assert types == {"r1": ["A [avx2], cpu; jax 1"], "r2": ["A [avx2], cpu; jax 1", "B [avx2], cpu; jax 1"], "r3": []}
+    assert mixed_machines_warning({"r1": types["r1"], "r3": []}) is None  # no record: nothing to compare
+    assert mixed_machines_warning({"r1": types["r1"], "r1 again": types["r1"]}) is None
+    assert mixed_machines_warning(types) == (
+        "warning: these runs were trained on 2 machine types (A [avx2], cpu; jax 1: r1, r2; B [avx2], cpu; "
+        "jax 1: r2). XLA compiles for the CPU it runs on, so the same config and seeds end with other policies "
+        "there; compare runs of one machine type.")
 
 
 def test_a_run_records_its_machine_and_a_resume_drops_the_rows_it_trains_again(tiny_runs, tmp_path):

@@ -18,6 +18,7 @@ from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, P
 from morlnav.evaluate.run import check_stage, policy_on_stage
 from morlnav.evaluate.suite import check_episodes, evaluate, format_mean_ci
 from morlnav.files import write_csv
+from morlnav.runs.machine import mixed_machines_warning, run_machine_types
 from morlnav.runs.rundir import run_names
 
 # (metric key, column label, percent?) in table order.
@@ -45,7 +46,9 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
     The stage is ``stage`` or, by default, the first run's training stage (every row on
     the same suite). Returns ``{"stage", "episodes", "rows": [...]}``, each row with
     ``run``, ``algo``, ``preference`` (name or None), ``weights``, ``seeds``,
-    ``per_seed`` and ``across_seeds`` (as :func:`~morlnav.evaluate.suite.summarize`).
+    ``per_seed`` and ``across_seeds`` (as :func:`~morlnav.evaluate.suite.summarize`); with
+    ``trained_on`` (each run's machine types) and ``machines_warning`` (a line when they
+    differ, else None: :func:`~morlnav.runs.machine.mixed_machines_warning`).
     """
     if not run_dirs:
         raise ValueError("compare needs at least one run directory")
@@ -72,7 +75,9 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
                          "per_seed": s["per_seed"], "across_seeds": s["across_seeds"]})
     for r in rows:  # two runs of one algorithm are told apart by their directories
         r["ambiguous"] = len({x["run"] for x in rows if x["algo"] == r["algo"]}) > 1
-    return {"stage": the_stage, "episodes": episodes, "rows": rows}
+    trained = {names[str(d)]: run_machine_types(d) for d in run_dirs}
+    return {"stage": the_stage, "episodes": episodes, "rows": rows, "trained_on": trained,
+            "machines_warning": mixed_machines_warning(trained)}
 
 
 def _label(row) -> str:

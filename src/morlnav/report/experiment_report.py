@@ -64,7 +64,7 @@ from morlnav.report.figures import (
 )
 from morlnav.report.pareto_figures import front_figure
 from morlnav.runs.config import ConfigError
-from morlnav.runs.machine import describe_machine, read_machines, this_machine, trained_on
+from morlnav.runs.machine import describe_machine, machine_types, read_machines, this_machine, trained_on
 from morlnav.runs.rundir import EVALUATION, FRONT, MACHINES, PREFERENCE_EVALUATION, TRANSFER
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -360,7 +360,7 @@ def machines_note(cells: list[_CellResults]) -> str | None:
     """A warning when the cells were trained or evaluated on more than one recorded machine
     (told apart by what decides the rounding: not by the cores they were given)."""
     machines = [m for c in cells for _, _, m in c.trained_on] + [c.evaluated_on for c in cells]
-    seen = {describe_machine(m, cores=False) for m in machines if m is not None}
+    seen = machine_types(machines)
     if len(seen) < 2:
         return None
     return (f"**These cells ran on {len(seen)} machines.** XLA compiles for the CPU it runs on, so the same "

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rich.markup import escape
+
 from morlnav.agents.preferences import weight_grid
 from morlnav.evaluate.claims import (
     SAFETY_MAX_COLLISIONS,
@@ -21,6 +23,7 @@ from morlnav.files import write_json
 from morlnav.report.pareto_figures import front_figure, hypervolume_figure, sweep_figure
 from morlnav.runs import read_config
 from morlnav.runs.config import ConfigError, check_suite_size
+from morlnav.runs.machine import mixed_machines_warning, run_machine_types
 from morlnav.runs.rundir import PARETO_REPORT, run_names
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -57,7 +60,8 @@ def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
 def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int = 6, episodes: int = 50,
                   console=None) -> list[Path]:
     """Writes ``pareto.json`` (front, sweep, single-objective points and their dominance
-    margins, the paper's claims: :func:`~morlnav.evaluate.claims.front_claims`),
+    margins, the paper's claims: :func:`~morlnav.evaluate.claims.front_claims`; the machine
+    types each run was trained on, and a warning when they differ),
     ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run logged
     one) and their CSVs into ``out_dir`` (by default ``run_dir/pareto``, beside its run: two
     runs' reports never collide); returns the paths. The front, the sweep and the named
@@ -65,6 +69,11 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
     out_dir = Path(run_dir) / PARETO_REPORT if out_dir is None else out_dir
     check_request(run_dir, against, out_dir, grid, sweep, episodes)
     out = Path(out_dir)
+    # the machine types each run was trained on: margins between runs of two types include the machine's
+    trained = {str(d): run_machine_types(d) for d in [run_dir, *against]}
+    warning = mixed_machines_warning(trained)
+    if console is not None and warning:
+        console.print(escape(warning), style="yellow", soft_wrap=True)
     evaluated = evaluate_front_run(run_dir, claim_weights(grid, sweep), episodes=episodes)
     n_grid = len(weight_grid(grid))
     front = sub_summary(evaluated, range(n_grid))
@@ -93,7 +102,7 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
         console.print(f"the paper's claim {'holds' if claims['met'] else 'does not hold'} for this front")
     out.mkdir(parents=True, exist_ok=True)
     paths = [write_json({"front": front, "safety_sweep": sweep_summary, "single_objective": others,
-                         "claims": claims}, out / "pareto.json")]
+                         "claims": claims, "trained_on": trained, "machines_warning": warning}, out / "pareto.json")]
     paths += front_figure(front, out, [(o["label"], o["vector_return"]) for o in others])
     paths += sweep_figure(sweep_summary, out)
     paths += hypervolume_figure([run_dir], out)

@@ -74,6 +74,36 @@ def describe_machine(machine: dict, cores: bool = True) -> str:
     return f"{machine['cpu']}{features}{count}, {machine['device']}; jax {machine['jax']}"
 
 
+def machine_types(machines) -> list[str]:
+    """The distinct machine types among ``machines`` (dicts, or None for an unrecorded one,
+    left out), as :func:`describe_machine` without the cores, in the order first seen: what
+    decides the rounding, so two entries mean two policies from one config and seed."""
+    seen: list[str] = []
+    for m in machines:
+        if m is not None and (line := describe_machine(m, cores=False)) not in seen:
+            seen.append(line)
+    return seen
+
+
+def run_machine_types(run_dir) -> list[str]:
+    """The machine types a training run was trained on, from its ``machines.csv`` (none for a
+    run older than the file)."""
+    return machine_types(read_machines(Path(run_dir) / "machines.csv"))
+
+
+def mixed_machines_warning(runs: dict[str, list[str]]) -> str | None:
+    """One line when the runs ``{name: machine types}`` (:func:`run_machine_types`) were trained
+    on more than one machine type, each type with the runs it trained; None when they share
+    one (runs with no record are not counted)."""
+    kinds = list(dict.fromkeys(t for types in runs.values() for t in types))
+    if len(kinds) < 2:
+        return None
+    groups = "; ".join(f"{kind}: {', '.join(name for name, types in runs.items() if kind in types)}" for kind in kinds)
+    return (f"warning: these runs were trained on {len(kinds)} machine types ({groups}). XLA compiles for the "
+            "CPU it runs on, so the same config and seeds end with other policies there; compare runs of one "
+            "machine type.")
+
+
 def start_machines(path: Path) -> None:
     """A new ``machines.csv`` holding its header only (a run from its first episode)."""
     write_csv(path, MACHINE_COLUMNS, [], durable=True)
