@@ -10,6 +10,7 @@ import pytest
 from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, weight_grid
 from morlnav.evaluate import pareto
 from morlnav.evaluate.claims import (
+    SPEARMAN_MAX,
     claim_weights,
     dominance_margin_ci,
     front_claims,
@@ -158,3 +159,25 @@ def test_a_sub_summary_is_the_summary_of_those_preferences_alone():
         assert part["front"]["per_seed"][m] == pytest.approx(alone["front"]["per_seed"][m], rel=1e-6)
         assert part["front"]["across_seeds"][m]["mean"] == pytest.approx(alone["front"]["across_seeds"][m]["mean"])
     assert len(whole["preferences"]) == 7  # the whole is left as it was
+
+
+def test_the_printed_spearman_is_not_rounded_onto_its_target():
+    """MO-TD3 B's sweep on 2026-12-24: collisions 11.2, 7.2, 5.2, 4.8, 4.4, 4.8% over weights 0..1.
+    Ranks 6, 5, 4, 2.5, 1, 2.5 against 1..6: deviations from 3.5 give sum of products -15.5,
+    squares 17.5 and 17, so rho = -15.5 / sqrt(17.5 * 17) = -0.89865: above -0.9, not met,
+    and printed -0.90 with 2 decimals."""
+    from morlnav.report.pareto_report import _claim_lines
+
+    rates = [0.112, 0.072, 0.052, 0.048, 0.044, 0.048]
+    rho = sweep_spearman(safety_sweep(6)[:, 1], rates)
+    assert rho == pytest.approx(-15.5 / math.sqrt(17.5 * 17))
+
+    def agg(m):
+        return {"mean": m, "ci95": 0.0, "n": 5}
+
+    claims = {"safety_heavy": {"success_rate": agg(0.952), "collision_rate": agg(0.048), "timeout_rate": agg(0.0),
+                               "met": False},
+              "sweep": {"collision_rate": rates, "spearman": rho, "spearman_low": -1.0, "spearman_high": -0.43,
+                        "met": rho <= SPEARMAN_MAX},
+              "dominance": {}}
+    assert _claim_lines(claims, {})[1].endswith("Spearman -0.899 [-1.000, -0.430] (<= -0.9: not met)")

@@ -534,7 +534,7 @@ def _misses(claims: dict) -> list[str]:
     if not safe["met"]:
         out.append(f"safety-heavy {_pct(safe['success_rate'])} success / {_pct(safe['collision_rate'])} collisions")
     if not claims["sweep"]["met"]:
-        out.append(f"sweep Spearman {_fmt(claims['sweep']['spearman'], 2)}")
+        out.append(f"sweep Spearman {_fmt(claims['sweep']['spearman'], 3)}")  # 3: -0.899 is not the target
     out += [f"{name} not dominated ({_fmt(d['margin'], 3)})" for name, d in claims["dominance"].items() if not d["met"]]
     return out
 
@@ -564,8 +564,8 @@ def _claims_table(stage: str, multi: list[_CellResults], claims: dict[str, dict]
         rows.append([c.name, _fmt(k["steps_per_seed"]), _pct(safe["success_rate"]), _pct(safe["collision_rate"]),
                      "met" if safe["met"] else "**not met**",
                      " → ".join(format_number(x, 1, True) for x in sweep["collision_rate"]),
-                     f"{_fmt(sweep['spearman'], 2)} [{_fmt(sweep['spearman_low'], 2)}, "
-                     f"{_fmt(sweep['spearman_high'], 2)}] ({'met' if sweep['met'] else '**not met**'})",
+                     f"{_fmt(sweep['spearman'], 3)} [{_fmt(sweep['spearman_low'], 3)}, "
+                     f"{_fmt(sweep['spearman_high'], 3)}] ({'met' if sweep['met'] else '**not met**'})",
                      format_mean_ci(grid["hypervolume"], digits=3), format_mean_ci(grid["expected_utility"], digits=3)])
     w = " → ".join(format_number(x, 1) for x in claims[multi[0].name]["sweep"]["w_safety"])
     return Table(f"Multi-objective claims, stage {stage}",

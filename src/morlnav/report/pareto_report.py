@@ -41,7 +41,9 @@ def check_request(run_dir, against, out_dir, grid: int, sweep: int, episodes: in
 
 
 def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
-    """The claims of :func:`~morlnav.evaluate.claims.front_claims` in a line each."""
+    """The claims of :func:`~morlnav.evaluate.claims.front_claims` in a line each (the Spearman to 3
+    decimals: over 6 weights with ties it takes values such as -0.899, which 2 would show as the
+    target, -0.90, beside "not met")."""
     def ok(met):
         return "met" if met else "not met"
 
@@ -49,7 +51,7 @@ def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
     lines = [f"safety-heavy: {safe['success_rate']['mean']:.1%} success, {safe['collision_rate']['mean']:.1%} "
              f"collisions (<= {SAFETY_MAX_COLLISIONS:.0%} with >= {SAFETY_MIN_SUCCESS:.0%}: {ok(safe['met'])})",
              f"safety sweep: collisions {' -> '.join(f'{c:.1%}' for c in sweep['collision_rate'])}, Spearman "
-             f"{sweep['spearman']:+.2f} [{sweep['spearman_low']:+.2f}, {sweep['spearman_high']:+.2f}] "
+             f"{sweep['spearman']:+.3f} [{sweep['spearman_low']:+.3f}, {sweep['spearman_high']:+.3f}] "
              f"(<= {SPEARMAN_MAX}: {ok(sweep['met'])})"]
     for key, d in claims["dominance"].items():
         lines.append(f"{labels[key]}: dominance margin {d['margin']:+.4f} [{d['low']:+.4f}, {d['high']:+.4f}] "
