@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from morlnav.files import append_csv, write_csv
+from morlnav.runs.rundir import MACHINES
 
 MACHINE_COLUMNS = ("episode", "cpu", "features", "cores", "device", "jax", "jaxlib", "python")
 # The CPU flags XLA's code generation depends on (the x86 vector and FMA extensions).
@@ -88,7 +89,7 @@ def machine_types(machines) -> list[str]:
 def run_machine_types(run_dir) -> list[str]:
     """The machine types a training run was trained on, from its ``machines.csv`` (none for a
     run older than the file)."""
-    return machine_types(read_machines(Path(run_dir) / "machines.csv"))
+    return machine_types(read_machines(Path(run_dir) / MACHINES))
 
 
 def mixed_machines_warning(runs: dict[str, list[str]]) -> str | None:
