@@ -454,7 +454,7 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
     assert [(r["algo"], r["preference"]) for r in result["rows"]] == [
         ("td3", None), ("mo-td3", "balanced"), ("mo-td3", "safety"), ("mo-td3", "speed")]
     assert len(read_csv(tmp_path / "c.csv")) == 4
-    assert result["machines_warning"] is None and "warning" not in res.output  # both trained here
+    assert result["machines_warning"] is None and "warning" not in res.stderr  # both trained here
     here = describe_machine(this_machine(), cores=False)
     assert list(result["trained_on"].values()) == [[here], [here]]
     # the same single-objective run as if trained on another CPU type: a warning naming both
@@ -465,7 +465,8 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
               [[str(r[c]) for c in MACHINE_COLUMNS] for r in [{**rows[0], "cpu": "Another CPU"}]])
     res = cli.invoke(app, ["compare", str(foreign), str(mo_dir), "--episodes", "2", "--preferences", "balanced"])
     assert res.exit_code == 0, res.output
-    assert "warning: these runs were trained on 2 machine types" in res.output and "Another CPU" in res.output
+    (line,) = [x for x in res.stderr.splitlines() if x.startswith("warning: ")]  # the CLI's one warning line
+    assert line.startswith("warning: these runs were trained on 2 machine types") and "Another CPU" in line
     assert_one_line_error(cli.invoke(app, ["compare", str(mo_dir), "--preferences", "careful"]), "careful")
 
     out = tmp_path / "pareto"
@@ -477,6 +478,7 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
         assert (out / name).stat().st_size > 0, name
     report = json.loads((out / "pareto.json").read_text())
     assert report["single_objective"][0]["label"] == "td3"
+    assert report["machines_warning"] is None and "warning" not in res.stderr  # both runs trained here
     assert math.isfinite(report["single_objective"][0]["dominance_margin"])
     claims = report["claims"]  # the claims module's, on the same evaluation
     so = report["single_objective"][0]
@@ -495,8 +497,8 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
     res = cli.invoke(app, ["pareto", str(copy), "--against", str(foreign), "--grid", "1", "--sweep", "3",
                            "--episodes", "2"])
     assert res.exit_code == 0, res.output
-    assert report["machines_warning"] is None  # the first report: both runs trained here
-    assert "warning: these runs were trained on 2 machine types" in res.output
+    (line,) = [x for x in res.stderr.splitlines() if x.startswith("warning: ")]
+    assert line.startswith("warning: these runs were trained on 2 machine types")
     written = json.loads((copy / "pareto" / "pareto.json").read_text())
     assert written["trained_on"][str(copy)] == [here] and "Another CPU" in written["machines_warning"]
     (foreign_type,) = written["trained_on"][str(foreign)]

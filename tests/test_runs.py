@@ -288,7 +288,7 @@ def test_runs_of_two_machine_types_get_one_warning_line_naming_each_type_and_its
     assert mixed_machines_warning({"r1": types["r1"], "r3": []}) is None  # no record: nothing to compare
     assert mixed_machines_warning({"r1": types["r1"], "r1 again": types["r1"]}) is None
     assert mixed_machines_warning(types) == (
-        "warning: these runs were trained on 2 machine types (A [avx2], cpu; jax 1: r1, r2; B [avx2], cpu; "
+        "these runs were trained on 2 machine types (A [avx2], cpu; jax 1: r1, r2; B [avx2], cpu; "
         "jax 1: r2). XLA compiles for the CPU it runs on, so the same config and seeds end with other policies "
         "there; compare runs of one machine type.")
 

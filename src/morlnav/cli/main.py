@@ -374,8 +374,6 @@ def compare(
     result = api.compare_runs(run_dirs, episodes, stage=stage, preferences=names)
     console = _console()
     console.print(format_compare_table(result))
-    if result["machines_warning"]:
-        console.print(escape(result["machines_warning"]), style="yellow", soft_wrap=True)
     for path, write in ((json_out, write_json), (csv_out, write_compare_csv)):
         if path is not None:
             write(result, path)

@@ -8,6 +8,7 @@ preference of ``preferences`` (default balanced, safety-heavy, speed-heavy: see
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from rich.markup import escape
@@ -18,6 +19,7 @@ from morlnav.agents.preferences import COMPARE_PREFERENCES, NAMED_PREFERENCES, P
 from morlnav.evaluate.run import check_stage, policy_on_stage
 from morlnav.evaluate.suite import check_episodes, evaluate, format_mean_ci
 from morlnav.files import write_csv
+from morlnav.runs import RunWarning
 from morlnav.runs.machine import mixed_machines_warning, run_machine_types
 from morlnav.runs.rundir import run_names
 
@@ -48,7 +50,8 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
     ``run``, ``algo``, ``preference`` (name or None), ``weights``, ``seeds``,
     ``per_seed`` and ``across_seeds`` (as :func:`~morlnav.evaluate.suite.summarize`); with
     ``trained_on`` (each run's machine types) and ``machines_warning`` (a line when they
-    differ, else None: :func:`~morlnav.runs.machine.mixed_machines_warning`).
+    differ, else None: :func:`~morlnav.runs.machine.mixed_machines_warning`, also warned as a
+    :class:`~morlnav.runs.RunWarning`).
     """
     if not run_dirs:
         raise ValueError("compare needs at least one run directory")
@@ -76,8 +79,10 @@ def compare_runs(run_dirs, episodes: int = 100, *, stage: str | None = None,
     for r in rows:  # two runs of one algorithm are told apart by their directories
         r["ambiguous"] = len({x["run"] for x in rows if x["algo"] == r["algo"]}) > 1
     trained = {names[str(d)]: run_machine_types(d) for d in run_dirs}
+    if (warning := mixed_machines_warning(trained)) is not None:
+        warnings.warn(warning, RunWarning, stacklevel=2)
     return {"stage": the_stage, "episodes": episodes, "rows": rows, "trained_on": trained,
-            "machines_warning": mixed_machines_warning(trained)}
+            "machines_warning": warning}
 
 
 def _label(row) -> str:

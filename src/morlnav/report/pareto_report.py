@@ -3,9 +3,8 @@ single-objective agents on the same suite, and draw them (:mod:`.pareto_figures`
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
-
-from rich.markup import escape
 
 from morlnav.agents.preferences import weight_grid
 from morlnav.evaluate.claims import (
@@ -21,7 +20,7 @@ from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.evaluate.suite import check_episodes
 from morlnav.files import write_json
 from morlnav.report.pareto_figures import front_figure, hypervolume_figure, sweep_figure
-from morlnav.runs import read_config
+from morlnav.runs import RunWarning, read_config
 from morlnav.runs.config import ConfigError, check_suite_size
 from morlnav.runs.machine import mixed_machines_warning, run_machine_types
 from morlnav.runs.rundir import PARETO_REPORT, run_names
@@ -63,7 +62,7 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
                   console=None) -> list[Path]:
     """Writes ``pareto.json`` (front, sweep, single-objective points and their dominance
     margins, the paper's claims: :func:`~morlnav.evaluate.claims.front_claims`; the machine
-    types each run was trained on, and a warning when they differ),
+    types each run was trained on, and a :class:`~morlnav.runs.RunWarning` when they differ),
     ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run logged
     one) and their CSVs into ``out_dir`` (by default ``run_dir/pareto``, beside its run: two
     runs' reports never collide); returns the paths. The front, the sweep and the named
@@ -73,9 +72,8 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
     out = Path(out_dir)
     # the machine types each run was trained on: margins between runs of two types include the machine's
     trained = {str(d): run_machine_types(d) for d in [run_dir, *against]}
-    warning = mixed_machines_warning(trained)
-    if console is not None and warning:
-        console.print(escape(warning), style="yellow", soft_wrap=True)
+    if (warning := mixed_machines_warning(trained)) is not None:
+        warnings.warn(warning, RunWarning, stacklevel=2)  # before the evaluation: the CLI shows it at once
     evaluated = evaluate_front_run(run_dir, claim_weights(grid, sweep), episodes=episodes)
     n_grid = len(weight_grid(grid))
     front = sub_summary(evaluated, range(n_grid))

@@ -93,14 +93,14 @@ def run_machine_types(run_dir) -> list[str]:
 
 
 def mixed_machines_warning(runs: dict[str, list[str]]) -> str | None:
-    """One line when the runs ``{name: machine types}`` (:func:`run_machine_types`) were trained
-    on more than one machine type, each type with the runs it trained; None when they share
-    one (runs with no record are not counted)."""
+    """The message of a :class:`~morlnav.runs.RunWarning` when the runs ``{name: machine types}``
+    (:func:`run_machine_types`) were trained on more than one machine type, each type with the
+    runs it trained; None when they share one (runs with no record are not counted)."""
     kinds = list(dict.fromkeys(t for types in runs.values() for t in types))
     if len(kinds) < 2:
         return None
     groups = "; ".join(f"{kind}: {', '.join(name for name, types in runs.items() if kind in types)}" for kind in kinds)
-    return (f"warning: these runs were trained on {len(kinds)} machine types ({groups}). XLA compiles for the "
+    return (f"these runs were trained on {len(kinds)} machine types ({groups}). XLA compiles for the "
             "CPU it runs on, so the same config and seeds end with other policies there; compare runs of one "
             "machine type.")
 
