@@ -162,7 +162,7 @@ def test_each_algorithm_has_only_its_own_settings():
     assert "policy_delay" in keys["td3"] and "policy_delay" not in keys["ddpg"] | keys["dqn"]
     assert "tau" not in keys["dqn"] and "eps_decay" not in keys["td3"]
     multi = {"component_scale", "relabel_weights", "preference_alpha"}
-    actor_critic = {"n_step_preferences", "conditioning"}
+    actor_critic = {"n_step_preferences", "n_step_tolerance", "conditioning"}
     assert keys["mo-td3"] == keys["td3"] | multi | actor_critic
     assert keys["mo-ddpg"] == keys["ddpg"] | multi | actor_critic
     assert keys["envelope-dqn"] == keys["dqn"] | {"component_scale", "relabel_weights", "preference_alpha",

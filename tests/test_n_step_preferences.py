@@ -7,6 +7,10 @@ The rows and the relabelled batch against hand-written values, MO-TD3's critic l
 hand on such a batch, the preferences the loop's buffer holds against the episodes' own
 records, the setting refused where it means nothing (the run that resumes is
 tests/test_n_step.py's).
+
+Then ``matched``: every copy keeps an n-step return, cut at the first later step whose
+stored action is not what the target actor does under the copy's preference: the rows'
+steps one by one, the cut return, MO-TD3's critic loss by hand, the loop training on it.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import numpy as np
 import pytest
 
 from morlnav import api
-from morlnav.agents import make_agent, mo_td3
+from morlnav.agents import make_agent, mo_ddpg, mo_td3
 from morlnav.agents import replay as rb
 from morlnav.agents.preferences import relabel, sample_weights
 from morlnav.agents.replay import Batch
@@ -142,5 +146,118 @@ def test_n_step_preferences_is_refused_where_it_means_nothing_or_is_misspelt():
         api.build_config("envelope-dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "all"})
     with pytest.raises(ConfigError, match="n_step_preferences"):
         api.build_config("td3", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "behaviour"})
-    with pytest.raises(ConfigError, match="behaviour"):
+    with pytest.raises(ConfigError, match="all, behaviour, matched"):
         api.build_config("mo-td3", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "own"})
+    with pytest.raises(ConfigError, match=r"agent\.n_step_tolerance.*> 0"):
+        api.build_config("mo-td3", "B", episodes=3, seeds=[0], settings={"agent.n_step_tolerance": 0})
+    with pytest.raises(ConfigError, match=r"'agent\.n_step_tolerance' is not a setting of td3"):
+        api.build_config("td3", "B", episodes=3, seeds=[0], settings={"agent.n_step_tolerance": 0.3})
+
+
+# ----------------------------------------------------------------------------- matched
+
+
+def test_n_step_rows_hold_their_steps_one_by_one():
+    b = rb.n_step_rows(_hand_replay(), jnp.asarray([0, 1, 2]), 3, 0.5, 2, chain=True)
+    c = b.chain
+    # row 0: 10 -> 11 -> 12 (row 2), then nothing written: step 2 repeats step 1
+    # row 1: 20 -> 21 -> 22 (row 3, terminal); row 2: 11 -> 12 alone
+    np.testing.assert_array_equal(np.asarray(c.obs[:, :, 0]), [[10, 11, 11], [20, 21, 21], [11, 11, 11]])
+    np.testing.assert_array_equal(np.asarray(c.next_obs[:, :, 0]), [[11, 12, 12], [21, 22, 22], [12, 12, 12]])
+    np.testing.assert_array_equal(np.asarray(c.reward[:, :, 0]), [[1, 3, 3], [2, 4, 4], [3, 3, 3]])
+    np.testing.assert_array_equal(np.asarray(c.done), [[0, 0, 0], [0, 1, 1], [0, 0, 0]])
+    np.testing.assert_array_equal(np.asarray(c.going), [[1, 1, 0], [1, 1, 0], [1, 0, 0]])
+    assert rb.n_step_rows(_hand_replay(), jnp.asarray([0]), 3, 0.5, 2).chain is None
+
+
+def _chain_replay():
+    """One environment, one episode of four steps 0 -> 1 -> 2 -> 3 -> 4 (the last terminal),
+    rewards 1, 2, 4, 8 (goal) and -1, -2, -4, -8 (smoothness); actions (0, 0), (0.1, 0),
+    (0.9, 0), (0, 0)."""
+    buf = rb.init(8, 1, 2)
+    for t, (r, a) in enumerate(zip((1, 2, 4, 8), ((0, 0), (0.1, 0), (0.9, 0), (0, 0)), strict=True)):
+        reward = np.asarray([r, 0, 0, -r], np.float32)
+        buf = rb.add(buf, jnp.asarray([t], jnp.float32), jnp.asarray(a, jnp.float32), reward,
+                     jnp.asarray([t + 1], jnp.float32), float(t == 3))
+    return buf
+
+
+def test_truncated_n_step_stops_before_the_first_step_not_followed():
+    chain = rb.n_step_rows(_chain_replay(), jnp.asarray([0, 0, 0, 2]), 4, 0.5, 1, chain=True).chain
+    follow = jnp.asarray([[True, True, True], [True, False, True], [False, True, True], [True, True, True]])
+    b = rb.truncated_n_step(chain, follow, 0.5)
+    # row 0, every step: 1 + 0.5 * 2 + 0.25 * 4 + 0.125 * 8 = 4, to 4 (terminal), gamma^4
+    # row 0, step 2 refused: 1 + 0.5 * 2 = 2, to 2, gamma^2 (step 3, followed, comes after it)
+    # row 0, step 1 refused: the one-step transition, 1, to 1, gamma
+    # row 2: 4 + 0.5 * 8 = 8, to 4 (terminal): the episode's end stops it, not follow
+    np.testing.assert_allclose(np.asarray(b.reward[:, 0]), [4, 2, 1, 8])
+    np.testing.assert_allclose(np.asarray(b.reward[:, 3]), [-4, -2, -1, -8])
+    np.testing.assert_array_equal(np.asarray(b.next_obs[:, 0]), [4, 2, 1, 4])
+    np.testing.assert_array_equal(np.asarray(b.done), [1, 0, 0, 1])
+    np.testing.assert_allclose(np.asarray(b.discount), [0.0625, 0.25, 0.5, 0.25])
+    np.testing.assert_array_equal(np.asarray(b.obs[:, 0]), [0, 0, 0, 2])
+    full = rb.n_step_rows(_chain_replay(), jnp.asarray([0, 2]), 4, 0.5, 1)  # all followed: n_step_rows' own
+    np.testing.assert_allclose(np.asarray(full.reward[:, 0]), np.asarray(b.reward)[[0, 3], 0])
+    np.testing.assert_allclose(np.asarray(full.discount), np.asarray(b.discount)[[0, 3]])
+
+
+def test_matched_n_step_follows_while_the_stored_actions_are_the_preferences_own():
+    from morlnav.agents.preferences import matched_n_step
+
+    batch = rb.n_step_rows(_chain_replay(), jnp.asarray([0, 0]), 4, 0.5, 1, chain=True)
+    w = jnp.asarray([[1.0, 0, 0, 0], [0.0, 1, 0, 0]])
+
+    def policy(obs, w):  # preference 0 drives at 0.5 wherever it is, preference 1 at 0.2
+        return jnp.broadcast_to(jnp.stack([0.5 - 0.3 * w[..., 1], 0 * w[..., 1]], axis=-1), obs.shape[:-1] + (2,))
+
+    b = matched_n_step(batch, w, policy, 0.45, 0.5)
+    # preference 0 (0.5): step 1's 0.1 (0.4 off) and step 2's 0.9 (0.4) are within 0.45, step 3's 0 is not
+    #   1 + 0.5 * 2 + 0.25 * 4 = 3, to 3, gamma^3
+    # preference 1 (0.2): step 1's 0.1 is, step 2's 0.9 (0.7 off) is not: 1 + 0.5 * 2 = 2, to 2, gamma^2
+    np.testing.assert_allclose(np.asarray(b.reward[:, 0]), [3, 2])
+    np.testing.assert_array_equal(np.asarray(b.next_obs[:, 0]), [3, 2])
+    np.testing.assert_allclose(np.asarray(b.discount), [0.125, 0.25])
+    assert b.chain is None
+
+
+def test_mo_td3_critic_loss_with_matched_returns_by_hand():
+    cfg = mo_td3.MOTD3Settings(hidden=(8, 8), batch_size=1, buffer_size=16, warmup_steps=0, gamma=0.5,
+                               critic_loss="mse", n_step=4, n_step_preferences="matched", n_step_tolerance=0.45,
+                               relabel_weights=1)
+    agent = make_agent("mo-td3", cfg)
+    state = agent.init(jax.random.PRNGKey(0))
+    c, a = state.critics[0], state.actor_target
+    state = state._replace(critics=(_constant_critic(c, 1.0), _constant_critic(c, 1.0)),
+                           critics_target=(_constant_critic(c, 2.0), _constant_critic(c, 2.0)))
+    buf = _chain_replay()
+    buf = buf._replace(obs=jnp.pad(buf.obs, ((0, 0), (0, 43))), next_obs=jnp.pad(buf.next_obs, ((0, 0), (0, 43))))
+    batch = rb.n_step_rows(buf, jnp.asarray([0]), 4, 0.5, 1, chain=True)
+
+    def losses(actor_bias):  # the target actor acts (tanh(b), 0) everywhere: its last bias b, nothing else
+        net = jax.tree.map(np.zeros_like, a)
+        net[-1]["b"] = jnp.asarray([np.arctanh(actor_bias), 0.0], jnp.float32)
+        _, m = jax.jit(agent.update)(state._replace(actor_target=net), batch, jax.random.PRNGKey(1))
+        return float(m["critic_loss"])
+
+    # target actor at 0.5 (steps 1 and 2 matched, 3 not): y = [3, 0, 0, -3] + 0.125 * 2 = [3.25, .25, .25, -2.75]
+    # each critic (Q = 1): squares [5.0625, .5625, .5625, 14.0625] / 4; two critics
+    assert losses(0.5) == pytest.approx(2 * (5.0625 + 0.5625 + 0.5625 + 14.0625) / 4, rel=1e-5)
+    # at 0.05 (step 1 matched, step 2's 0.9 not): y = [2, 0, 0, -2] + 0.25 * 2 = [2.5, .5, .5, -1.5]
+    assert losses(0.05) == pytest.approx(2 * (2.25 + 0.25 + 0.25 + 6.25) / 4, rel=1e-5)
+
+
+def test_the_loop_trains_mo_ddpg_and_mo_td3_on_matched_returns():
+    """The loop's batches carry their steps (``chain``) and each agent's update cuts them:
+    updates on `empty` give finite critic losses."""
+    params = make_params("empty", timeout=3.0)
+    for name, settings in (("mo-td3", mo_td3.MOTD3Settings), ("mo-ddpg", mo_ddpg.MODDPGSettings)):
+        cfg = settings(hidden=(8, 8), batch_size=8, buffer_size=1000, warmup_steps=20, n_step=3,
+                       n_step_preferences="matched")
+        agent = make_agent(name, cfg)
+        carries = jax.jit(jax.vmap(lambda s, a=agent, c=cfg: loop.init_carry(a, c, params, s, num_envs=2)))(
+            jnp.arange(1))
+        _, records = loop.make_chunk(agent, cfg, params, 60, num_envs=2)(carries, 10_000)
+        ended = np.asarray(records.valid[0])
+        losses = np.asarray(records.critic_loss[0])[ended]
+        assert ended.sum() >= 2 and np.all(np.isfinite(losses[-1:])), name
+

@@ -68,8 +68,15 @@ class MultiObjectiveActorCriticSettings(MultiObjectiveSettings):
     # relabelled copy; the actions after the first were chosen for the behaviour preference,
     # so the return is biased toward them) or "behaviour" (the preference the transition was
     # collected under, stored in the replay; the relabelled copies take one-step targets:
-    # :func:`morlnav.agents.preferences.relabel`)
-    n_step_preferences: str = setting("all", choices=("all", "behaviour"))
+    # :func:`morlnav.agents.preferences.relabel`) or "matched" (every relabelled copy, each
+    # return stopped before the first later step whose stored action is not, within
+    # n_step_tolerance in every component, what the target actor does under that copy's
+    # preference: :func:`morlnav.agents.preferences.matched_n_step`)
+    n_step_preferences: str = setting("all", choices=("all", "behaviour", "matched"))
+    # "matched": how far (each normalised action component) a stored action may be from the
+    # target actor's and still count as its own. 0.5 is TD3's target-noise clip: the smoothed
+    # target already treats actions that near as the policy's.
+    n_step_tolerance: float = setting(0.5, gt=0.0, le=2.0)
 
     @property
     def stores_preference(self) -> bool:

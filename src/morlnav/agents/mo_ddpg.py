@@ -38,7 +38,7 @@ from morlnav.agents.networks import (
     soft_update,
     with_weights,
 )
-from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
+from morlnav.agents.preferences import N_OBJECTIVES, matched_n_step, relabel, sample_weights, scalarise
 from morlnav.sim.core import OBS_SIZE
 
 ACT_DIM = 2
@@ -99,6 +99,9 @@ def make(cfg: MODDPGSettings, obs_size: int = OBS_SIZE) -> Agent:
 
     def update(state, batch, key):
         batch, w = relabel(key, batch, cfg.relabel_weights, cfg.preference_alpha)
+        if batch.chain is not None:  # n_step_preferences: matched
+            batch = matched_n_step(batch, w, lambda o, w: actor_apply(state.actor_target, with_weights(o, w)),
+                                   cfg.n_step_tolerance, cfg.gamma)
         c_loss, c_grads = jax.value_and_grad(critic_loss_fn)(state.critic, state, batch, w)
         c_changes, critic_opt = tx.update(c_grads, state.critic_opt, state.critic)
         critic = optax.apply_updates(state.critic, c_changes)

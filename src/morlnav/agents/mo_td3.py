@@ -44,7 +44,7 @@ from morlnav.agents.networks import (
     critic_init,
     with_weights,
 )
-from morlnav.agents.preferences import N_OBJECTIVES, relabel, sample_weights, scalarise
+from morlnav.agents.preferences import N_OBJECTIVES, matched_n_step, relabel, sample_weights, scalarise
 from morlnav.agents.td3 import (
     TD3Settings,
     actor_due,
@@ -134,6 +134,9 @@ def make(cfg: MOTD3Settings, obs_size: int = OBS_SIZE, n_movers: int = 0) -> Age
     def update(state, batch, key):
         k_w, k_noise = jax.random.split(key)
         batch, w = relabel(k_w, batch, n_relabel, cfg.preference_alpha)
+        if batch.chain is not None:  # n_step_preferences: matched
+            batch = matched_n_step(batch, w, lambda o, w: actor_apply(state.actor_target, actor_input(o, w)),
+                                   cfg.n_step_tolerance, cfg.gamma)
         c_loss, grads = jax.value_and_grad(critic_loss_fn)(state.critics, state, batch, w, k_noise)
         changes, critic_opt = tx.update(grads, state.critic_opt, state.critics)
         state = state._replace(critics=optax.apply_updates(state.critics, changes), critic_opt=critic_opt,

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from morlnav.agents.replay import truncated_n_step
 from morlnav.sim.rewards import N_OBJECTIVES, OBJECTIVES
 
 # Named preferences, in the order of OBJECTIVES (``compare`` uses the first three).
@@ -151,3 +152,23 @@ def relabel(key, batch, k: int, alpha: float = 1.0):
                           for f in ("obs", "action", "reward", "next_obs", "done", "discount")))
     w = sample_weights(key, (rows, k), alpha).at[:, 0].set(batch.preference)
     return mixed, w.reshape(rows * k, N_OBJECTIVES)
+
+
+def matched_n_step(batch, w, target_policy, tolerance: float, gamma: float):
+    """The relabelled n-step ``batch`` (rows holding their steps: ``batch.chain``) with each
+    row's return stopped where its preference's policy would have acted otherwise
+    (``n_step_preferences: matched``).
+
+    Row ``i``'s step ``k >= 1`` is followed while every step up to it has a stored action
+    within ``tolerance`` (each component) of ``target_policy(obs_k, w_i)``: up to there the
+    return is one that the policy for ``w_i`` could have collected itself, so it is evidence
+    for ``w_i``, where an uncorrected n-step return (``all``) is the behaviour's. A truncated
+    return bootstraps from the state where the actions part. For a deterministic target
+    policy this is Retrace's trace cut (Munos et al. 2016, ``c_k = 0`` where the behaviour's
+    action is not the target's), the indicator widened to a box of ``tolerance``.
+    ``target_policy(obs (R, n - 1, d), w (R, 1, N)) -> (R, n - 1, act_dim)``.
+    """
+    chain = batch.chain
+    acted = target_policy(chain.obs[:, 1:], w[:, None, :])
+    follow = jnp.all(jnp.abs(acted - chain.action[:, 1:]) <= tolerance, axis=-1)
+    return truncated_n_step(chain, follow, gamma)

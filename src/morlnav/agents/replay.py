@@ -41,6 +41,23 @@ class Batch(NamedTuple):
     # collected under, and the same rows as one-step transitions (discount gamma)
     preference: jax.Array | None = None
     one_step: Batch | None = None
+    # n-step rows for returns truncated per preference (``n_step_preferences: matched``):
+    # the row's steps one by one (:class:`Chain`)
+    chain: Chain | None = None
+
+
+class Chain(NamedTuple):
+    """The ``n`` steps of an n-step row one by one, on axis 1: step 0 is the row itself,
+    step ``k`` the same environment's ``k``-th transition after it, valid where ``going``
+    (step 0 always; a step past the episode's end or the rows written holds a copy of the
+    last valid one)."""
+
+    obs: jax.Array  # (B, n, obs_dim)
+    action: jax.Array  # (B, n, act_dim)
+    reward: jax.Array  # (B, n, N_OBJECTIVES)
+    next_obs: jax.Array  # (B, n, obs_dim)
+    done: jax.Array  # (B, n)
+    going: jax.Array  # (B, n) bool
 
 
 def init(capacity: int, obs_dim: int, act_dim: int, preference: bool = False) -> Replay:
@@ -109,12 +126,13 @@ def sample(key, buf: Replay, batch_size: int) -> Batch:
     return Batch(buf.obs[idx], buf.action[idx], buf.reward[idx], buf.next_obs[idx], buf.done[idx])
 
 
-def sample_n_step(key, buf: Replay, batch_size: int, n: int, gamma: float, stride: int = 1) -> Batch:
+def sample_n_step(key, buf: Replay, batch_size: int, n: int, gamma: float, stride: int = 1,
+                  chain: bool = False) -> Batch:
     """``batch_size`` n-step transitions (:func:`n_step_rows`) from rows drawn as :func:`sample` draws them."""
-    return n_step_rows(buf, drawn_rows(key, buf, batch_size), n, gamma, stride)
+    return n_step_rows(buf, drawn_rows(key, buf, batch_size), n, gamma, stride, chain)
 
 
-def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batch:
+def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1, chain: bool = False) -> Batch:
     """The n-step transitions that start at the rows ``idx``: each followed through its
     environment's next ``n - 1`` steps.
 
@@ -126,7 +144,9 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batc
     taken give ``reward = sum_k gamma^k r_k`` (the vector), the last row's ``next_obs`` and
     ``done``, and ``discount = gamma^m``: the target is ``reward + discount (1 - done) Q'``.
     Uncorrected for the behaviour policy, as in Rainbow and D4PG. Where the buffer stores
-    preferences, the batch also holds each row's and the rows as one-step transitions.
+    preferences, the batch also holds each row's and the rows as one-step transitions;
+    with ``chain`` it holds the ``n`` steps one by one (:class:`Chain`), for returns that
+    stop earlier for some preferences (:func:`truncated_n_step`).
     """
     capacity = buf.obs.shape[0]
     age = (buf.pos - 1 - idx) % capacity  # 0: the newest row
@@ -134,6 +154,7 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batc
     steps = jnp.ones(idx.shape, jnp.int32)
     reward = buf.reward[idx]
     last = idx
+    lasts, goings = [idx], [going]
     for k in range(1, n):
         nxt = (idx + k * stride) % capacity
         going = (going & (buf.done[last] == 0) & (age >= k * stride)
@@ -141,10 +162,34 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1) -> Batc
         reward = reward + jnp.where(going, gamma ** k, 0.0)[:, None] * buf.reward[nxt]
         steps = steps + going.astype(jnp.int32)
         last = jnp.where(going, nxt, last)
+        lasts.append(last)
+        goings.append(going)
     batch = Batch(buf.obs[idx], buf.action[idx], reward, buf.next_obs[last], buf.done[last],
                   jnp.power(jnp.float32(gamma), steps.astype(jnp.float32)))
+    if chain:
+        rows = jnp.stack(lasts, axis=1)  # (B, n): a step past the end repeats the last valid row
+        batch = batch._replace(chain=Chain(buf.obs[rows], buf.action[rows], buf.reward[rows], buf.next_obs[rows],
+                                           buf.done[rows], jnp.stack(goings, axis=1)))
     if buf.preference is None:
         return batch
     one_step = Batch(batch.obs, batch.action, buf.reward[idx], buf.next_obs[idx], buf.done[idx],
                      jnp.full(idx.shape, gamma, jnp.float32))
     return batch._replace(preference=buf.preference[idx], one_step=one_step)
+
+
+def truncated_n_step(chain: Chain, follow, gamma: float) -> Batch:
+    """The n-step transitions of ``chain``'s rows, each stopped before its first step ``k >= 1``
+    that ``follow`` (``(B, n - 1)`` bool, for steps ``1 .. n - 1``) refuses or that is not
+    ``going``: ``m`` steps taken give ``reward = sum_{k < m} gamma^k r_k``, step ``m - 1``'s
+    ``next_obs`` and ``done``, and ``discount = gamma^m``. With ``follow`` all true it is
+    :func:`n_step_rows`' transition; all false, the row's one-step transition."""
+    taken = jnp.cumprod((chain.going[:, 1:] & follow).astype(jnp.int32), axis=1)  # (B, n - 1)
+    taken = jnp.concatenate([jnp.ones_like(taken[:, :1]), taken], axis=1).astype(jnp.float32)  # step 0 always
+    n = chain.going.shape[1]
+    powers = jnp.power(jnp.float32(gamma), jnp.arange(n, dtype=jnp.float32))
+    reward = jnp.sum((taken * powers)[..., None] * chain.reward, axis=1)
+    steps = jnp.sum(taken, axis=1)
+    last = (steps - 1).astype(jnp.int32)
+    at_last = jnp.take_along_axis(chain.next_obs, last[:, None, None], axis=1)[:, 0]
+    done = jnp.take_along_axis(chain.done, last[:, None], axis=1)[:, 0]
+    return Batch(chain.obs[:, 0], chain.action[:, 0], reward, at_last, done, jnp.power(jnp.float32(gamma), steps))

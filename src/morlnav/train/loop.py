@@ -269,7 +269,8 @@ def sample(cfg: AgentSettings, envs: Envs, replay: rb.Replay, key) -> rb.Batch:
     n = getattr(cfg, "n_step", 1)
     if n == 1:
         return rb.sample(key, replay, cfg.batch_size)
-    return rb.sample_n_step(key, replay, cfg.batch_size, n, cfg.gamma, stride=envs.n)
+    chain = getattr(cfg, "n_step_preferences", "all") == "matched"  # truncated per preference in the update
+    return rb.sample_n_step(key, replay, cfg.batch_size, n, cfg.gamma, stride=envs.n, chain=chain)
 
 
 def act(agent: Agent, cfg: AgentSettings, envs: Envs, params: EnvParams, timeout_terminal: bool, tc: TrainCarry,
