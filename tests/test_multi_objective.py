@@ -301,7 +301,8 @@ def test_config_inherits_the_base_algorithm_and_checks_mo_settings():
     mo_ddpg, ddpg = (build_config(a, "B", preset="tuned") for a in ("mo-ddpg", "ddpg"))
     assert (mo_ddpg.agent.n_step, ddpg.agent.n_step) == (5, 5)  # MO-DDPG's own section sets it again,
     assert mo_ddpg.agent.n_step_preferences == "behaviour"  # under the behaviour preference alone
-    assert (cfg.agent.n_step, td3.agent.n_step) == (1, 3)  # and MO-TD3's what TD3's sets
+    assert (cfg.agent.n_step, td3.agent.n_step) == (3, 3)  # MO-TD3 TD3's steps,
+    assert cfg.agent.n_step_preferences == "matched"  # each copy's return cut where its policy parts
     envelope, dqn = (build_config(a, "B", preset="tuned") for a in ("envelope-dqn", "dqn"))
     assert (envelope.agent.lr, dqn.agent.lr) == (0.0001, 0.0003)  # a section overrides what it inherits
     assert build_config("envelope-dqn", "B").agent.double_dqn is True  # from the dqn section

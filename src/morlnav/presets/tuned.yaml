@@ -61,13 +61,18 @@ mo-td3:
     # hypervolume 0.77 against 0.72, the safety sweep's collisions falling 11.2% -> 4.4-4.8%
     # (Spearman -0.90 against -0.03), smoothness |dw| 0.43 against 0.66-0.73 rad/s; A likewise.
     lr: 0.0003
-    # One-step returns, not TD3's n-step ones (2026-12-23, B, 5 seeds x 4000 episodes): with 5 the front
-    # grew a little (hypervolume 0.778 against 0.769, balanced success 97.0% against 95.0%),
-    # but the safety weight stopped working: the sweep's collisions 6.0 -> 7.2% (Spearman
-    # +0.32 against -0.83), the safety-heavy point 4.4% against 3.2% (BENCHMARKS.md). Under the
-    # behaviour preference alone (n_step_preferences: behaviour) 5 steps gave Spearman -0.43 and
-    # 3 steps +0.09 (hypervolume 0.785, the best front, but the sweep a U).
-    n_step: 1
+    # TD3's 3-step returns, each relabelled copy's cut where the target actor under its own
+    # preference parts from the stored actions (n_step_preferences: matched, from 2026-12-24;
+    # 5 seeds x 4000 episodes per stage on one machine, against the one-step cells there):
+    # B: the safety-heavy point 98.6% success, 1.4% collisions (one-step 95.2%, 4.8%), the
+    # dominance margins against TD3 / DDPG +0.002 / +0.000 (-0.010 / -0.017), hypervolume
+    # 0.784 (0.767), the sweep 7.2 -> 2.4% (11.2 -> 4.8%) but flat from weight 0.4 (Spearman
+    # -0.55 against -0.90); A: margins +0.002 / +0.001 (-0.016 / -0.012), safety-heavy 5.4%
+    # (8.6%), Spearman -0.70 (-0.09); 21% (B) and 19% (A) fewer steps (BENCHMARKS.md).
+    # Uncut n-step returns (all) and n-step returns under the behaviour preference alone
+    # (behaviour) broke the safety sweep (2026-12-23/24).
+    n_step: 3
+    n_step_preferences: matched
   train:
     pareto_every: 100
 mo-ddpg:
