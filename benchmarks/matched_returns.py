@@ -27,7 +27,7 @@ import numpy as np
 
 from morlnav.agents import replay as rb
 from morlnav.agents.networks import actor_apply, with_weights
-from morlnav.agents.preferences import NAMED_PREFERENCES, safety_sweep, sample_weights
+from morlnav.agents.preferences import NAMED_PREFERENCES, policy_follows, safety_sweep, sample_weights
 from morlnav.agents.td3 import actor_view
 from morlnav.runs import read_config
 from morlnav.train import loop
@@ -38,8 +38,8 @@ def steps_taken(replay, actor_target, obs_size, w, rows, n, tolerance, stride):
     """Per drawn row under preferences ``w`` (``(R, 4)``): the steps the matched return takes,
     and whether the row's episode goes on for all ``n`` steps."""
     chain = rb.n_step_rows(replay, rows, n, 0.99, stride, chain=True).chain
-    acted = actor_apply(actor_target, with_weights(actor_view(obs_size, chain.obs[:, 1:]), w[:, None, :]))
-    follow = jnp.all(jnp.abs(acted - chain.action[:, 1:]) <= tolerance, axis=-1)
+    follow = policy_follows(chain, w, lambda o, w: actor_apply(actor_target, with_weights(actor_view(obs_size, o), w)),
+                            tolerance)
     taken = jnp.cumprod((chain.going[:, 1:] & follow).astype(jnp.int32), axis=1)
     return 1 + taken.sum(axis=1), jnp.all(chain.going, axis=1)
 

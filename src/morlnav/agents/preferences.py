@@ -168,7 +168,11 @@ def matched_n_step(batch, w, target_policy, tolerance: float, gamma: float):
     action is not the target's), the indicator widened to a box of ``tolerance``.
     ``target_policy(obs (R, n - 1, d), w (R, 1, N)) -> (R, n - 1, act_dim)``.
     """
-    chain = batch.chain
+    return truncated_n_step(batch.chain, policy_follows(batch.chain, w, target_policy, tolerance), gamma)
+
+
+def policy_follows(chain, w, target_policy, tolerance: float):
+    """``(R, n - 1)``: whether each later step's stored action of ``chain`` is, within
+    ``tolerance`` in every component, what ``target_policy`` does there under the row's ``w``."""
     acted = target_policy(chain.obs[:, 1:], w[:, None, :])
-    follow = jnp.all(jnp.abs(acted - chain.action[:, 1:]) <= tolerance, axis=-1)
-    return truncated_n_step(chain, follow, gamma)
+    return jnp.all(jnp.abs(acted - chain.action[:, 1:]) <= tolerance, axis=-1)
