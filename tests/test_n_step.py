@@ -1,10 +1,10 @@
-"""n-step returns (``agent.n_step``: DDPG, TD3, MO-DDPG, MO-TD3): the rows followed, the targets by hand.
+"""n-step returns (``agent.n_step``: every algorithm): the rows followed, the targets by hand.
 
 A hand-written replay of two environments (one episode ending in a collision, one in a
 timeout and a reset, then the ring wrapping), the n-step rows against sums worked by
-hand; TD3's critic loss and the other three's targets with the n-step discount; the rows the
-training loop's buffer yields against the episode ends the loop itself reported; a tiny
-run; the setting refused where the algorithm has none.
+hand; TD3's critic loss and DQN's, DDPG's, MO-DDPG's and MO-TD3's targets with the n-step
+discount; the rows the training loop's buffer yields against the episode ends the loop itself
+reported; tiny runs; the setting refused outside its range.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pytest
 from conftest import TINY
 
 from morlnav import api
-from morlnav.agents import ddpg, make_agent, mo_ddpg, mo_td3
+from morlnav.agents import ddpg, dqn, make_agent, mo_ddpg, mo_td3
 from morlnav.agents import replay as rb
 from morlnav.agents.replay import Batch
 from morlnav.agents.td3 import TD3Settings
@@ -150,6 +150,21 @@ def test_ddpg_and_mo_ddpg_targets_with_n_step_discounts_by_hand():
     np.testing.assert_allclose(np.asarray(y), [[0.25, 0.5, 0.0, -1.0], [0.0, 0.0, 0.0, 0.0]])
 
 
+def test_dqn_target_with_n_step_discounts_by_hand():
+    cfg = dqn.DQNSettings(gamma=0.5, n_step=3)
+    q_next = jnp.asarray([[1.0, 2.0, 0.0], [3.0, 0.0, 1.0], [0.0, 0.0, 4.0]])
+    y = dqn.td_target(cfg, q_next, q_next, jnp.asarray([3.75, 4.0, 1.0]), jnp.asarray([1.0, 0.0, 0.0]),
+                      jnp.asarray([0.125, 0.25, 0.5]))
+    np.testing.assert_allclose(np.asarray(y), [3.75, 4.75, 3.0])  # terminal; 4 + 0.25 * 3; 1 + 0.5 * 4
+    # double DQN: the online net's argmax (action 0 in every row), the target's value of it
+    online = jnp.asarray([[9.0, 0.0, 0.0]] * 3)
+    y = dqn.td_target(dqn.DQNSettings(gamma=0.5, n_step=3, double_dqn=True), q_next, online, jnp.zeros(3),
+                      jnp.zeros(3), jnp.asarray([0.125, 0.25, 0.5]))
+    np.testing.assert_allclose(np.asarray(y), [0.125, 0.75, 0.0])
+    np.testing.assert_allclose(np.asarray(dqn.td_target(cfg, q_next, q_next, jnp.zeros(3), jnp.zeros(3))),
+                               [1.0, 1.5, 2.0])  # without a discount of its own, gamma
+
+
 def test_the_loops_buffer_yields_rows_that_end_where_its_episodes_ended():
     """E = 4 environments on `empty` with a 3 s timeout: the n-step rows of every slot of the
     buffer the loop filled, against a reference that follows each environment's rows and
@@ -186,6 +201,7 @@ def test_the_loops_buffer_yields_rows_that_end_where_its_episodes_ended():
 
 @pytest.mark.parametrize(("algo", "own", "other"), [
     ("td3", {}, {"agent.n_step": 1}),  # against one-step targets
+    ("dqn", {}, {"agent.n_step": 1}),
     # under the behaviour preference (the replay stores it), against n-step for every copy
     ("mo-td3", {"agent.n_step_preferences": "behaviour"}, {"agent.n_step_preferences": "all"}),
 ])
@@ -207,8 +223,10 @@ def test_a_run_with_n_step_returns_resumes_to_the_run_that_never_stopped(tmp_pat
     assert any(x != "" for x in losses[0]) and losses[0] != losses[1]  # it updated, on other targets
 
 
-def test_n_step_is_refused_where_the_algorithm_has_none():
-    with pytest.raises(ConfigError, match="n_step"):
-        api.build_config("dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step": 3})
+def test_n_step_outside_its_range_is_refused():
+    with pytest.raises(ConfigError, match=r"agent\.n_step.*>= 1"):
+        api.build_config("dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step": 0})
+    with pytest.raises(ConfigError, match=r"agent\.n_step.*<= 20"):
+        api.build_config("envelope-dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step": 21})
     with pytest.raises(ConfigError, match="n_step"):
         api.build_config("td3", "B", episodes=3, seeds=[0], settings={"agent.n_step": 0})

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from morlnav import api
-from morlnav.agents import make_agent, mo_ddpg, mo_td3
+from morlnav.agents import envelope_dqn, make_agent, mo_ddpg, mo_td3
 from morlnav.agents import replay as rb
 from morlnav.agents.preferences import relabel, sample_weights
 from morlnav.agents.replay import Batch
@@ -143,7 +143,9 @@ def test_the_loops_replay_holds_each_episodes_preference():
 
 def test_n_step_preferences_is_refused_where_it_means_nothing_or_is_misspelt():
     with pytest.raises(ConfigError, match="n_step_preferences"):
-        api.build_config("envelope-dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "all"})
+        api.build_config("dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "all"})
+    with pytest.raises(ConfigError, match="all, matched"):  # Envelope's replay stores no preferences
+        api.build_config("envelope-dqn", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "behaviour"})
     with pytest.raises(ConfigError, match="n_step_preferences"):
         api.build_config("td3", "B", episodes=3, seeds=[0], settings={"agent.n_step_preferences": "behaviour"})
     with pytest.raises(ConfigError, match="all, behaviour, matched"):
@@ -246,11 +248,72 @@ def test_mo_td3_critic_loss_with_matched_returns_by_hand():
     assert losses(0.05) == pytest.approx(2 * (2.25 + 0.25 + 0.25 + 6.25) / 4, rel=1e-5)
 
 
-def test_the_loop_trains_mo_ddpg_and_mo_td3_on_matched_returns():
+def test_envelope_targets_of_copies_at_their_own_next_states_by_hand():
+    cfg = envelope_dqn.EnvelopeSettings(gamma=0.5)
+    w = jnp.asarray([[1.0, 0, 0, 0], [0.0, 1, 0, 0]])
+    q = jnp.asarray([  # (copy, preference j of the set, action, objective)
+        [[[1.0, 0, 0, 0], [0, 3, 0, 0]], [[2, 0, 0, 0], [0, 0, 0, 0]]],  # copy 0's next state
+        [[[5.0, 0, 0, 0], [0, 1, 0, 0]], [[0, 0, 0, 0], [0, 4, 0, 0]]],  # copy 1's
+    ])
+    r = jnp.asarray([[1.0, 0, 0, 0], [0, 1, 0, 0]])
+    y = envelope_dqn.own_envelope_targets(cfg, w, q, q, r, jnp.zeros(2), jnp.asarray([0.5, 0.25]))
+    # copy 0 (goal): best of 1, 0, 2, 0 is (j 1, a 0) -> [2, 0, 0, 0]; [1, 0, 0, 0] + 0.5 * it
+    # copy 1 (safety): best of 0, 1, 0, 4 is (j 1, a 1) -> [0, 4, 0, 0]; [0, 1, 0, 0] + 0.25 * it
+    np.testing.assert_allclose(np.asarray(y), [[2, 0, 0, 0], [0, 2, 0, 0]])
+    y = envelope_dqn.own_envelope_targets(cfg, w, q, q, r, jnp.asarray([0.0, 1.0]), jnp.asarray([0.5, 0.25]))
+    np.testing.assert_allclose(np.asarray(y[1]), [0, 1, 0, 0])  # terminal: the reward alone
+    # copies sharing one next state: envelope_target's, at each copy's discount
+    shared = jnp.stack([q[0], q[0]])
+    y = envelope_dqn.own_envelope_targets(cfg, w, shared, shared, jnp.zeros((2, 4)), jnp.zeros(2), jnp.full(2, 0.5))
+    np.testing.assert_allclose(np.asarray(y), np.asarray(envelope_dqn.envelope_target(cfg, w, q[0], q[0],
+                                                                                       jnp.zeros(4), 0.0)))
+
+
+def _index_chain_replay():
+    """:func:`_chain_replay`'s episode with Envelope's stored actions, indices 1, 2, 0, 2,
+    and 44-value observations (the step in the first)."""
+    buf = rb.init(8, 44, 1)
+    for t, (r, a) in enumerate(zip((1, 2, 4, 8), (1, 2, 0, 2), strict=True)):
+        obs = np.zeros(44, np.float32)
+        nxt = obs.copy()
+        obs[0], nxt[0] = t, t + 1
+        buf = rb.add(buf, jnp.asarray(obs), jnp.asarray([a], jnp.float32), np.asarray([r, 0, 0, -r], np.float32),
+                     jnp.asarray(nxt), float(t == 3))
+    return buf
+
+
+def test_envelope_loss_with_matched_returns_by_hand():
+    """Constant networks: the online one values every action at [1, 1, 1, 1], the target one
+    action 2 at [2, 2, 2, 2] and the others at 0, so the target's greedy action is 2 under
+    every preference. Stored actions 1, 2, 0, 2: a matched return follows step 1 and stops
+    before step 2. Two relabelled copies; at 0 updates the homotopy's loss is the vector one."""
+    def loss(**changed):
+        cfg = envelope_dqn.EnvelopeSettings(hidden=(8, 8), batch_size=1, buffer_size=16, warmup_steps=0, gamma=0.5,
+                                            dqn_loss="mse", relabel_weights=2, **changed)
+        agent = make_agent("envelope-dqn", cfg)
+        state = agent.init(jax.random.PRNGKey(0))
+        online, target = (jax.tree.map(np.zeros_like, state.q) for _ in range(2))
+        online[-1]["b"] = jnp.ones(20, jnp.float32)
+        target[-1]["b"] = jnp.zeros(20, jnp.float32).at[8:12].set(2.0)  # action 2's four objectives
+        batch = rb.n_step_rows(_index_chain_replay(), jnp.asarray([0]), cfg.n_step, 0.5, 1,
+                               chain=cfg.n_step_preferences == "matched")
+        _, m = jax.jit(agent.update)(state._replace(q=online, q_target=target), batch, jax.random.PRNGKey(1))
+        return float(m["critic_loss"])
+
+    # matched: 1 + 0.5 * 2 = 2 (goal), -2 (smoothness), to step 2, gamma^2: y = [2.5, .5, .5, -1.5] - Q [1, 1, 1, 1]
+    assert loss(n_step=4, n_step_preferences="matched") == pytest.approx((2.25 + 0.25 + 0.25 + 6.25) / 4, rel=1e-5)
+    # all three steps: 1 + 1 + 1 = 3, gamma^3: y = [3.25, .25, .25, -2.75]
+    assert loss(n_step=3) == pytest.approx((5.0625 + 0.5625 + 0.5625 + 14.0625) / 4, rel=1e-5)
+    # one step: 1 + 0.5 * 2: y = [2, 1, 1, 0]
+    assert loss() == pytest.approx((1 + 0 + 0 + 1) / 4, rel=1e-5)
+
+
+def test_the_loop_trains_the_multi_objective_agents_on_matched_returns():
     """The loop's batches carry their steps (``chain``) and each agent's update cuts them:
     updates on `empty` give finite critic losses."""
     params = make_params("empty", timeout=3.0)
-    for name, settings in (("mo-td3", mo_td3.MOTD3Settings), ("mo-ddpg", mo_ddpg.MODDPGSettings)):
+    for name, settings in (("mo-td3", mo_td3.MOTD3Settings), ("mo-ddpg", mo_ddpg.MODDPGSettings),
+                           ("envelope-dqn", envelope_dqn.EnvelopeSettings)):
         cfg = settings(hidden=(8, 8), batch_size=8, buffer_size=1000, warmup_steps=20, n_step=3,
                        n_step_preferences="matched")
         agent = make_agent(name, cfg)

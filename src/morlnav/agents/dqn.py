@@ -18,6 +18,7 @@ from morlnav.agents.base import (
     Agent,
     AgentSettings,
     Algorithm,
+    bootstrap_discount,
     optimiser,
     regression_loss,
     restart_nothing,
@@ -40,6 +41,9 @@ class DQNSettings(AgentSettings):
     eps_end: float = setting(0.05, ge=0.0, le=1.0)
     dqn_loss: str = setting("mse", choices=("mse", "huber"))
     double_dqn: bool = setting(False)
+    # n-step returns (Rainbow's): each sampled transition followed through its episode's next
+    # n - 1 steps (:func:`morlnav.agents.replay.n_step_rows`), the target bootstrapped n steps on
+    n_step: int = setting(1, ge=1, le=20)
 
 
 class DQNState(NamedTuple):
@@ -55,13 +59,14 @@ def epsilon(cfg: DQNSettings, step):
     return jnp.maximum(cfg.eps_end, cfg.eps_start * jnp.power(cfg.eps_decay, t))
 
 
-def td_target(cfg: DQNSettings, q_target_next, q_online_next, reward, done):
-    """``r + gamma (1 - done) max_a Q_target(s', a)`` (double DQN: the online argmax)."""
+def td_target(cfg: DQNSettings, q_target_next, q_online_next, reward, done, discount=None):
+    """``r + gamma (1 - done) max_a Q_target(s', a)`` (double DQN: the online argmax); an
+    n-step batch's own ``discount`` (``gamma^m`` per row) in place of ``gamma``."""
     if cfg.double_dqn:
         best = jnp.take_along_axis(q_target_next, jnp.argmax(q_online_next, -1)[..., None], -1)[..., 0]
     else:
         best = jnp.max(q_target_next, axis=-1)
-    return reward + cfg.gamma * (1.0 - done) * best
+    return reward + bootstrap_discount(cfg, discount) * (1.0 - done) * best
 
 
 def make(cfg: DQNSettings, obs_size: int = OBS_SIZE) -> Agent:
@@ -91,7 +96,7 @@ def make(cfg: DQNSettings, obs_size: int = OBS_SIZE) -> Agent:
     def loss_fn(q, q_target, batch):
         reward = scalar_rewards(cfg, batch.reward)
         y = td_target(cfg, mlp_apply(q_target, batch.next_obs), mlp_apply(q, batch.next_obs),
-                      reward, batch.done)
+                      reward, batch.done, batch.discount)
         taken = batch.action[:, 0].astype(jnp.int32)
         pred = jnp.take_along_axis(mlp_apply(q, batch.obs), taken[:, None], -1)[:, 0]
         return regression_loss(cfg.dqn_loss, pred, jax.lax.stop_gradient(y))

@@ -6,3 +6,4 @@ agent.eps_end: {low: 0.01, high: 0.1, log: true}
 agent.target_update_every: {choices: [250, 500, 1000, 2000]}
 agent.train_every: {choices: [2, 4, 8]}
 agent.dqn_loss: {choices: [huber, mse]}
+agent.n_step: {choices: [1, 3, 5]}  # n-step returns (Rainbow: 3)
