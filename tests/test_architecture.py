@@ -166,7 +166,8 @@ def test_each_algorithm_has_only_its_own_settings():
     assert keys["mo-td3"] == keys["td3"] | multi | actor_critic
     assert keys["mo-ddpg"] == keys["ddpg"] | multi | actor_critic
     assert keys["envelope-dqn"] == keys["dqn"] | {"component_scale", "relabel_weights", "preference_alpha",
-                                                  "homotopy_steps", "homotopy_final"}
+                                                  "homotopy_steps", "homotopy_final", "n_step_preferences"}
+    assert "n_step" in keys["dqn"] and "n_step_tolerance" not in keys["envelope-dqn"]
     shared = set(f.name for f in dataclasses.fields(AgentSettings))
     assert all(shared <= k for k in keys.values())
 
