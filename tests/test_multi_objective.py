@@ -6,6 +6,7 @@ Expected numbers are literals worked by hand in the comments beside them.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import shutil
@@ -38,7 +39,7 @@ from morlnav.cli.main import app
 from morlnav.evaluate import pareto
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.files import write_csv
-from morlnav.runs import WEIGHT_COLUMNS, rundir
+from morlnav.runs import WEIGHT_COLUMNS, load_pooled_policy, rundir
 from morlnav.runs.config import ConfigError, build_config
 from morlnav.runs.machine import MACHINE_COLUMNS, describe_machine, read_machines, this_machine
 from morlnav.sim.core import OBS_SIZE
@@ -415,6 +416,36 @@ def test_front_evaluation_of_a_run(mo_run):
         one["across_seeds"]["return_safety"]["mean"], rel=1e-5)
 
 
+@pytest.fixture(scope="module")
+def mo_run_seed1(mo_run, tmp_path_factory):
+    """``mo_run``'s cell again at seed 1, trained apart: the second part of one cell."""
+    cfg = dataclasses.replace(mo_run[0], seeds=(1,))
+    run_dir = tmp_path_factory.mktemp("mo1") / "run"
+    train(cfg, run_dir, progress=False)
+    return cfg, run_dir
+
+
+def test_runs_of_one_cell_trained_apart_are_evaluated_as_one_run_of_all_their_seeds(mo_run, mo_run_seed1, so_run):
+    (_, first), (_, second) = mo_run, mo_run_seed1
+    pooled = evaluate_front_run([first, second], grid=1, episodes=3)
+    alone = [evaluate_front_run(d, grid=1, episodes=3) for d in (first, second)]
+    assert pooled["seeds"] == [0, 1] and pooled["suite"]["seeds"] == 2
+    assert pooled["run"]["dir"] == str(first) and pooled["run"]["pooled"] == [str(first), str(second)]
+    assert "pooled" not in alone[0]["run"]
+    for i, one in enumerate(alone):  # each seed plays the suite it plays in its own run's evaluation
+        np.testing.assert_allclose(pooled["front"]["points"][i], one["front"]["points"][0], rtol=1e-5, atol=1e-4)
+        for p, q in zip(pooled["preferences"], one["preferences"], strict=True):
+            assert p["per_seed"]["collision_rate"][i] == q["per_seed"]["collision_rate"][0]
+    hv = pooled["front"]["across_seeds"]["hypervolume"]  # reckoned over both runs' seeds
+    assert hv["n"] == 2 and hv["mean"] == pytest.approx(
+        np.mean([one["front"]["per_seed"]["hypervolume"][0] for one in alone]), rel=1e-5)
+    assert pooled["seeds"] != alone[0]["seeds"] and alone[1]["front"]["points"] != alone[0]["front"]["points"]
+    with pytest.raises(ConfigError, match="seed 0 is in both"):
+        load_pooled_policy([first, first])
+    with pytest.raises(ConfigError, match="they differ in algo: 'mo-td3' vs 'td3'"):
+        load_pooled_policy([first, so_run[1]])
+
+
 def assert_one_line_error(res, *needles):
     assert res.exit_code == 2, res.output
     err = res.stderr.strip()
@@ -446,7 +477,7 @@ def test_cli_eval_weights_and_grid(mo_run, so_run, tmp_path):
     assert_one_line_error(cli.invoke(app, ["eval", str(so_dir), "--weights-grid", "2"]), "single-objective")
 
 
-def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
+def test_cli_compare_and_pareto(mo_run, mo_run_seed1, so_run, tmp_path, monkeypatch):
     (_, mo_dir), (_, so_dir) = mo_run, so_run
     res = cli.invoke(app, ["compare", str(so_dir), str(mo_dir), "--episodes", "3",
                            "--json", str(tmp_path / "c.json"), "--csv", str(tmp_path / "c.csv")])
@@ -489,6 +520,17 @@ def test_cli_compare_and_pareto(mo_run, so_run, tmp_path, monkeypatch):
     sweep = read_csv(out / "safety_sweep.csv")
     assert [float(r["w_safety"]) for r in sweep] == [0.0, 0.5, 1.0]
     assert_one_line_error(cli.invoke(app, ["pareto", str(so_dir), "--out", str(tmp_path / "x")]), "single-objective")
+    # two runs of one cell, seeds trained apart: one report of all their seeds, where --out says
+    res = cli.invoke(app, ["pareto", str(mo_dir), str(mo_run_seed1[1]), "--grid", "1", "--sweep", "3",
+                           "--episodes", "2", "--out", str(tmp_path / "pooled")])
+    assert res.exit_code == 0, res.output
+    assert "2 seed(s)" in res.output
+    pooled = json.loads((tmp_path / "pooled" / "pareto.json").read_text())
+    assert pooled["front"]["seeds"] == [0, 1] and pooled["claims"]["grid"]["hypervolume"]["n"] == 2
+    assert set(pooled["trained_on"]) == {str(mo_dir), str(mo_run_seed1[1])}
+    assert_one_line_error(cli.invoke(app, ["pareto", str(mo_dir), str(mo_run_seed1[1])]), "--out", "2 runs pooled")
+    assert_one_line_error(cli.invoke(app, ["pareto", str(mo_dir), str(so_dir), "--out", str(tmp_path / "y")]),
+                          "cannot pool", "algo")
     # Without --out the report goes beside its run (two runs' reports never overwrite each
     # other), and replacing the run clears it with the run's other files.
     copy = tmp_path / "copy"

@@ -382,7 +382,9 @@ def compare(
 
 @app.command()
 def pareto(
-    run_dir: Annotated[Path, typer.Argument(help="A multi-objective training run directory.")],
+    run_dirs: Annotated[list[Path], typer.Argument(
+        help="A multi-objective training run directory; or several runs of one cell trained apart (seeds 0-4, "
+             "then 5-9: the same config but the seeds), evaluated as one run of all their seeds (needs --out).")],
     against: Annotated[list[Path] | None, typer.Option(
         help="Single-objective runs to draw on the front (repeat the option).")] = None,
     out: Annotated[Path | None, typer.Option(
@@ -394,7 +396,7 @@ def pareto(
     """The front with single-objective agents on it, the safety sweep, the hypervolume over training."""
     from morlnav import api
 
-    paths = api.pareto_report(run_dir, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
+    paths = api.pareto_report(run_dirs, against or [], out, grid=grid, sweep=sweep, episodes=episodes,
                               console=_console())
     for p in paths:
         _console().print(f"wrote {escape(str(p))}")

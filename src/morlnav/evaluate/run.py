@@ -9,6 +9,7 @@ front, with :func:`evaluate_front_run`.
 from __future__ import annotations
 
 import dataclasses
+import os
 import warnings
 from pathlib import Path
 
@@ -20,14 +21,24 @@ from morlnav.agents import multi_objective_names, with_preference
 from morlnav.agents.preferences import NAMED_PREFERENCES, PreferenceError, check_weights, weight_grid
 from morlnav.evaluate.pareto import evaluate_front
 from morlnav.evaluate.suite import check_episodes, evaluate, format_mean_ci, write_json
-from morlnav.runs import RunWarning, env_params, load_policy
+from morlnav.runs import RunWarning, env_params, load_pooled_policy
 from morlnav.runs.config import ConfigError, check_suite_size, current_stage_digest, env_kwargs, resolve_stage
 from morlnav.runs.machine import this_machine
 
 
+def pooled_dirs(run_dir) -> list[Path]:
+    """``run_dir`` as a list: one run directory, or several runs of one cell whose seeds are
+    evaluated as one run's (:func:`~morlnav.runs.load_pooled_policy`)."""
+    return [Path(run_dir)] if isinstance(run_dir, (str, os.PathLike)) else [Path(d) for d in run_dir]
+
+
 def run_meta(run_dir, cfg) -> dict:
-    return {"dir": str(run_dir), "algo": cfg.algo, "preset": cfg.preset, "seeds": list(cfg.seeds),
+    dirs = pooled_dirs(run_dir)
+    meta = {"dir": str(dirs[0]), "algo": cfg.algo, "preset": cfg.preset, "seeds": list(cfg.seeds),
             "trained_stage": cfg.env.stage, "episodes_trained": cfg.episodes}
+    if len(dirs) > 1:
+        meta["pooled"] = [str(d) for d in dirs]
+    return meta
 
 
 def check_stage(stage: str | None) -> None:
@@ -37,17 +48,18 @@ def check_stage(stage: str | None) -> None:
 
 
 def policy_on_stage(run_dir, stage: str | None = None):
-    """``(cfg, agent, policy_params, env_params)`` of a run, on its own stage or on ``stage``;
-    warns (a :class:`~morlnav.runs.RunWarning`) if its own stage has changed since training."""
-    cfg, agent, policy_params = load_policy(run_dir)
+    """``(cfg, agent, policy_params, env_params)`` of a run (or of runs pooled, see
+    :func:`pooled_dirs`), on its own stage or on ``stage``; warns (a
+    :class:`~morlnav.runs.RunWarning`) if its own stage has changed since training."""
+    cfg, agent, policy_params = load_pooled_policy(pooled_dirs(run_dir))
     if stage is None and cfg.stage_sha256 is not None:
         try:
             changed = current_stage_digest(cfg) != cfg.stage_sha256
         except ConfigError:
             changed = True
         if changed:
-            warnings.warn(f"the stage {cfg.env.stage} of {run_dir} has changed since it was trained (or is gone); "
-                          "evaluating on the stage as it is now", RunWarning, stacklevel=3)
+            warnings.warn(f"the stage {cfg.env.stage} of {pooled_dirs(run_dir)[0]} has changed since it was trained "
+                          "(or is gone); evaluating on the stage as it is now", RunWarning, stacklevel=3)
     return cfg, agent, policy_params, env_params(cfg, stage)
 
 
@@ -142,16 +154,19 @@ def front_weights(weights=None, grid: int | None = None) -> np.ndarray:
     return weight_grid(grid) if grid is not None else np.asarray(weights)
 
 
-def evaluate_front_run(run_dir: str | Path, weights=None, *, grid: int | None = None, episodes: int = 100,
+def evaluate_front_run(run_dir, weights=None, *, grid: int | None = None, episodes: int = 100,
                        stage: str | None = None, suite_seed: int | None = None,
                        json_out: str | Path | None = None) -> dict:
     """The Pareto evaluation (:mod:`morlnav.evaluate.pareto`) of a multi-objective run over
-    the preferences ``weights`` ``(k, N_OBJECTIVES)`` or the simplex grid of ``grid`` partitions."""
+    the preferences ``weights`` ``(k, N_OBJECTIVES)`` or the simplex grid of ``grid`` partitions.
+    ``run_dir`` may be a list of runs of one cell trained apart (:func:`pooled_dirs`): their
+    seeds are evaluated together, on the same suite, as one run's."""
     w = front_weights(weights, grid)
     check_episodes(episodes)
     cfg, agent, policy_params, params = policy_on_stage(run_dir, stage)
     if agent.objectives == 1:
-        raise PreferenceError(f"{run_dir} is a single-objective run ({agent.name}): it has one policy, not a front; "
+        raise PreferenceError(f"{pooled_dirs(run_dir)[0]} is a single-objective run ({agent.name}): it has one "
+                              "policy, not a front; "
                               f"a Pareto evaluation needs {', '.join(multi_objective_names())}")
     check_suite_size(len(w), len(cfg.seeds), episodes, "the front")
     summary = evaluate_front(params, agent.greedy, policy_params, w, episodes, suite_seed)

@@ -16,7 +16,7 @@ from morlnav.evaluate.claims import (
     per_seed_vector_return,
 )
 from morlnav.evaluate.pareto import format_front_table, sub_summary
-from morlnav.evaluate.run import evaluate_front_run, evaluate_run
+from morlnav.evaluate.run import evaluate_front_run, evaluate_run, pooled_dirs
 from morlnav.evaluate.suite import check_episodes
 from morlnav.files import write_json
 from morlnav.report.pareto_figures import front_figure, hypervolume_figure, sweep_figure
@@ -27,14 +27,16 @@ from morlnav.runs.rundir import PARETO_REPORT, run_names
 from morlnav.sim.rewards import OBJECTIVES
 
 
-def check_request(run_dir, against, out_dir, grid: int, sweep: int, episodes: int) -> None:
+def check_request(run_dirs, against, out_dir, grid: int, sweep: int, episodes: int) -> None:
     """Refuse a ``pareto`` request that cannot run, before anything is evaluated."""
     check_episodes(episodes)
-    seeds = len(read_config(run_dir).seeds)
+    if len(run_dirs) > 1 and out_dir is None:
+        raise ConfigError(f"{len(run_dirs)} runs pooled need --out: their report belongs to none of them alone")
+    seeds = sum(len(read_config(d).seeds) for d in run_dirs)
     check_suite_size(len(claim_weights(grid, sweep)), seeds, episodes, "--grid, --sweep and --episodes")
     for d in against:
         read_config(d)
-    out = Path(out_dir)
+    out = Path(run_dirs[0]) / PARETO_REPORT if out_dir is None else Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
 
@@ -66,15 +68,19 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
     ``front.png``, ``safety_sweep.png``, ``hypervolume_training.png`` (if the run logged
     one) and their CSVs into ``out_dir`` (by default ``run_dir/pareto``, beside its run: two
     runs' reports never collide); returns the paths. The front, the sweep and the named
-    preferences are one compiled evaluation (:func:`claim_weights`)."""
-    out_dir = Path(run_dir) / PARETO_REPORT if out_dir is None else out_dir
-    check_request(run_dir, against, out_dir, grid, sweep, episodes)
-    out = Path(out_dir)
+    preferences are one compiled evaluation (:func:`claim_weights`).
+
+    ``run_dir`` may be a list: runs of one cell trained apart (seeds 0-4, then 5-9), whose
+    seeds are evaluated and reckoned as one run's (:func:`~morlnav.runs.load_pooled_policy`);
+    several need ``out_dir``."""
+    dirs = pooled_dirs(run_dir)
+    check_request(dirs, against, out_dir, grid, sweep, episodes)
+    out = Path(dirs[0]) / PARETO_REPORT if out_dir is None else Path(out_dir)
     # the machine types each run was trained on: margins between runs of two types include the machine's
-    trained = {str(d): run_machine_types(d) for d in [run_dir, *against]}
+    trained = {str(d): run_machine_types(d) for d in [*dirs, *against]}
     if (warning := mixed_machines_warning(trained)) is not None:
         warnings.warn(warning, RunWarning, stacklevel=2)  # before the evaluation: the CLI shows it at once
-    evaluated = evaluate_front_run(run_dir, claim_weights(grid, sweep), episodes=episodes)
+    evaluated = evaluate_front_run(dirs, claim_weights(grid, sweep), episodes=episodes)
     n_grid = len(weight_grid(grid))
     front = sub_summary(evaluated, range(n_grid))
     sweep_summary = sub_summary(evaluated, range(n_grid, n_grid + sweep))
@@ -105,5 +111,5 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
                          "claims": claims, "trained_on": trained, "machines_warning": warning}, out / "pareto.json")]
     paths += front_figure(front, out, [(o["label"], o["vector_return"]) for o in others])
     paths += sweep_figure(sweep_summary, out)
-    paths += hypervolume_figure([run_dir], out)
+    paths += hypervolume_figure(dirs, out)
     return paths

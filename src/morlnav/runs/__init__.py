@@ -20,10 +20,10 @@ from morlnav.runs.config import (
     parse_set,
 )
 from morlnav.runs.logs import EPISODE_COLUMNS, PARETO_COLUMNS, WEIGHT_COLUMNS, episode_columns
-from morlnav.runs.policy import RunWarning, load_policy
+from morlnav.runs.policy import RunWarning, load_policy, load_pooled_policy
 from morlnav.runs.rundir import RunLock, RunLockedError, plan_run, read_config, write_config
 
 __all__ = ["EPISODE_COLUMNS", "PARETO_COLUMNS", "PRESETS", "WEIGHT_COLUMNS", "CheckpointError", "ConfigError",
            "EnvConfig", "RunConfig", "RunLock", "RunLockedError", "RunWarning", "TrainConfig", "build_config",
-           "config_from_dict", "env_params", "episode_columns", "load_policy", "parse_set", "plan_run",
-           "read_config", "write_config"]
+           "config_from_dict", "env_params", "episode_columns", "load_policy", "load_pooled_policy", "parse_set",
+           "plan_run", "read_config", "write_config"]

@@ -29,7 +29,7 @@ import numpy as np
 from morlnav.agents.base import first_env_state
 from morlnav.files import atomic_write, stale_temporaries
 from morlnav.runs import checkpoint as ckpt
-from morlnav.runs.config import ConfigError, RunConfig, config_from_dict, observation_size, run_agent
+from morlnav.runs.config import ConfigError, RunConfig, config_diff, config_from_dict, observation_size, run_agent
 from morlnav.runs.rundir import POLICIES, read_config
 from morlnav.sim.core import DISCRETE_ACTIONS
 from morlnav.sim.params import V_MAX, W_MAX
@@ -194,3 +194,32 @@ def load_policy(run_dir: str | Path):
         warnings.warn(f"{policy_error}; using the policy in checkpoint {ckpt_dir / record['file']} instead",
                       RunWarning, stacklevel=2)
         return out
+
+
+def load_pooled_policy(run_dirs):
+    """The trained greedy policies of runs of one cell trained apart (seeds 0-4, then 5-9),
+    as one run of all their seeds: ``(cfg, agent, policy_params)``, the seeds in the runs'
+    order. :class:`ConfigError` unless every run is the first's but for its seeds (the
+    episodes their policies trained included) and no seed is in two runs."""
+    dirs = [Path(d) for d in run_dirs]
+    if not dirs:
+        raise ConfigError("no run to pool: give one run directory or more")
+    loaded = [load_policy(d) for d in dirs]
+    if len(loaded) == 1:
+        return loaded[0]
+    cfg, agent, _ = loaded[0]
+    base = {**cfg.to_dict(), "seeds": None}
+    owner: dict[int, Path] = {}
+    for d, (other, _, _) in zip(dirs, loaded, strict=True):
+        if diff := config_diff(base, {**other.to_dict(), "seeds": None}):
+            diff.sort(key=lambda item: "." in item.split(":")[0])  # algo, episodes, preset before a section's
+            more = f" and {len(diff) - 3} more" if len(diff) > 3 else ""
+            raise ConfigError(f"cannot pool {dirs[0]} with {d}: they differ in {'; '.join(diff[:3])}{more} (the "
+                              "first's value first); pooled runs may differ in their seeds alone")
+        for s in other.seeds:
+            if s in owner:
+                raise ConfigError(f"cannot pool {d} with {owner[s]}: seed {s} is in both; pooled runs need "
+                                  "seeds of their own")
+            owner[s] = d
+    params = jax.tree.map(lambda *xs: jnp.concatenate(xs, axis=0), *(p for _, _, p in loaded))
+    return dataclasses.replace(cfg, seeds=tuple(owner)), agent, params
