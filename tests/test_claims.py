@@ -78,6 +78,11 @@ def test_the_sweeps_spearman_and_its_bootstrap_interval_by_hand():
     tied = sweep_spearman_ci(w, [[0.2, 0.1, 0.1]] * 2)
     assert tied == {"spearman": pytest.approx(-math.sqrt(3) / 2), "low": pytest.approx(-math.sqrt(3) / 2),
                     "high": pytest.approx(-math.sqrt(3) / 2)}
+    # equal collision counts tie even where their means were summed in another order and
+    # differ in the last bit: (0.1 + 0.2) / 2 is 0.15000000000000002, (0.3 + 0.0) / 2 is 0.15
+    assert sweep_spearman(w, [0.5, 0.1 + 0.2, 0.3]) == pytest.approx(-math.sqrt(3) / 2)
+    split = sweep_spearman_ci(w, [[0.5, 0.1, 0.3], [0.5, 0.2, 0.0]])
+    assert split["spearman"] == pytest.approx(-math.sqrt(3) / 2)
     # resamples with a flat sweep have no correlation and are left out; all flat: no interval
     flat = sweep_spearman_ci(w, [[0.1, 0.1, 0.1]] * 3)
     assert math.isnan(flat["spearman"]) and math.isnan(flat["low"]) and math.isnan(flat["high"])

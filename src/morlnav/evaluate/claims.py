@@ -37,6 +37,10 @@ SAFETY_MAX_COLLISIONS = 0.02
 SAFETY_MIN_SUCCESS = 0.90
 SPEARMAN_MAX = -0.9
 RESAMPLES = 2000
+# Collision rates are counts over episodes, so two distinct rates differ by at least one
+# episode in the suite's 200,000 (MAX_SUITE_EPISODES); rounding to 9 decimals before ranking
+# makes equal counts tie, which a mean summed in another order would split by its last bit.
+RATE_DECIMALS = 9
 
 __all__ = ["CLAIM_GRID", "CLAIM_SWEEP", "SAFETY_MAX_COLLISIONS", "SAFETY_MIN_SUCCESS", "SPEARMAN_MAX",
            "claim_weights", "dominance_margin_ci", "front_claims", "per_seed_vector_return", "sweep_spearman",
@@ -83,7 +87,8 @@ def dominance_margin_ci(front_points, agent_points, resamples: int = RESAMPLES, 
 def sweep_spearman(safety_weights, collision_rates) -> float:
     """Spearman's rank correlation between the safety weight and the collision rate (NaN
     when either is constant: a flat sweep shows no trade-off)."""
-    w, c = np.asarray(safety_weights, np.float64), np.asarray(collision_rates, np.float64)
+    w = np.asarray(safety_weights, np.float64)
+    c = np.round(np.asarray(collision_rates, np.float64), RATE_DECIMALS)
     if np.ptp(w) == 0 or np.ptp(c) == 0:
         return float("nan")
     return float(spearmanr(w, c).statistic)
@@ -106,7 +111,7 @@ def sweep_spearman_ci(safety_weights, per_seed_collisions, resamples: int = RESA
         raise ValueError(f"level must be in (0, 1); got {level}")
     rho = sweep_spearman(w, per_seed.mean(axis=0))
     idx = np.random.default_rng(seed).integers(0, per_seed.shape[0], (resamples, per_seed.shape[0]))
-    boot = per_seed[idx].mean(axis=1)  # (resamples, P)
+    boot = np.round(per_seed[idx].mean(axis=1), RATE_DECIMALS)  # (resamples, P)
     # Spearman = Pearson of the ranks (ties at their mean rank, as spearmanr), for every resample at once
     rw = rankdata(w) - (len(w) + 1) / 2
     rc = rankdata(boot, axis=1)

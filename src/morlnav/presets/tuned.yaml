@@ -68,7 +68,7 @@ mo-td3:
     # dominance margins against TD3 / DDPG +0.002 / +0.000 (-0.010 / -0.017), hypervolume
     # 0.784 (0.767), the sweep 7.2 -> 2.4% (11.2 -> 4.8%) but flat from weight 0.4 (Spearman
     # -0.55 against -0.90); A: margins +0.002 / +0.001 (-0.016 / -0.012), safety-heavy 5.4%
-    # (8.6%), Spearman -0.70 (-0.09); 21% (B) and 19% (A) fewer steps (BENCHMARKS.md).
+    # (8.6%), Spearman -0.68 (-0.09); 21% (B) and 19% (A) fewer steps (BENCHMARKS.md).
     # Uncut n-step returns (all) and n-step returns under the behaviour preference alone
     # (behaviour) broke the safety sweep (2026-12-23/24).
     n_step: 3
@@ -81,7 +81,7 @@ mo-ddpg:
     # DDPG's 5-step returns, under the behaviour preference alone (2026-12-23, B, 5 seeds x
     # 4000 episodes, against one-step the day before on the same CPU model): hypervolume
     # 0.777 against 0.695, the safety-heavy point 95.4% success and 4.6% collisions against
-    # 68.8% and 19.4%, the safety sweep no longer inverted (Spearman -0.37 against +0.83),
+    # 68.8% and 19.4%, the safety sweep no longer inverted (Spearman -0.23 against +0.83),
     # at 24% fewer steps (BENCHMARKS.md).
     n_step: 5
     n_step_preferences: behaviour
