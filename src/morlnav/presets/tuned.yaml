@@ -70,7 +70,8 @@ mo-td3:
     # -0.55 against -0.90); A: margins +0.002 / +0.001 (-0.016 / -0.012), safety-heavy 5.4%
     # (8.6%), Spearman -0.68 (-0.09); 21% (B) and 19% (A) fewer steps (BENCHMARKS.md).
     # Uncut n-step returns (all) and n-step returns under the behaviour preference alone
-    # (behaviour) broke the safety sweep (2026-12-23/24).
+    # (behaviour) broke the safety sweep (2026-12-23/24). At ten seeds (2026-12-24): safety-heavy 1.8% on B, the A
+    # sweep in order (Spearman -0.93); 2x256 networks not kept (B sweep -0.46, safety-heavy 3.5%).
     n_step: 3
     n_step_preferences: matched
   train:
