@@ -51,14 +51,15 @@ def policy_on_stage(run_dir, stage: str | None = None):
     """``(cfg, agent, policy_params, env_params)`` of a run (or of runs pooled, see
     :func:`pooled_dirs`), on its own stage or on ``stage``; warns (a
     :class:`~morlnav.runs.RunWarning`) if its own stage has changed since training."""
-    cfg, agent, policy_params = load_pooled_policy(pooled_dirs(run_dir))
+    dirs = pooled_dirs(run_dir)
+    cfg, agent, policy_params = load_pooled_policy(dirs)
     if stage is None and cfg.stage_sha256 is not None:
         try:
             changed = current_stage_digest(cfg) != cfg.stage_sha256
         except ConfigError:
             changed = True
         if changed:
-            warnings.warn(f"the stage {cfg.env.stage} of {pooled_dirs(run_dir)[0]} has changed since it was trained "
+            warnings.warn(f"the stage {cfg.env.stage} of {dirs[0]} has changed since it was trained "
                           "(or is gone); evaluating on the stage as it is now", RunWarning, stacklevel=3)
     return cfg, agent, policy_params, env_params(cfg, stage)
 

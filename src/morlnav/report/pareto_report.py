@@ -27,8 +27,9 @@ from morlnav.runs.rundir import PARETO_REPORT, run_names
 from morlnav.sim.rewards import OBJECTIVES
 
 
-def check_request(run_dirs, against, out_dir, grid: int, sweep: int, episodes: int) -> None:
-    """Refuse a ``pareto`` request that cannot run, before anything is evaluated."""
+def check_request(run_dirs, against, out_dir, grid: int, sweep: int, episodes: int) -> Path:
+    """Refuse a ``pareto`` request that cannot run, before anything is evaluated; returns the
+    folder the report goes to (``out_dir``, by default beside the one run)."""
     check_episodes(episodes)
     if len(run_dirs) > 1 and out_dir is None:
         raise ConfigError(f"{len(run_dirs)} runs pooled need --out: their report belongs to none of them alone")
@@ -39,6 +40,7 @@ def check_request(run_dirs, against, out_dir, grid: int, sweep: int, episodes: i
     out = Path(run_dirs[0]) / PARETO_REPORT if out_dir is None else Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
+    return out
 
 
 def _claim_lines(claims: dict, labels: dict[str, str]) -> list[str]:
@@ -74,8 +76,7 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
     seeds are evaluated and reckoned as one run's (:func:`~morlnav.runs.load_pooled_policy`);
     several need ``out_dir``."""
     dirs = pooled_dirs(run_dir)
-    check_request(dirs, against, out_dir, grid, sweep, episodes)
-    out = Path(dirs[0]) / PARETO_REPORT if out_dir is None else Path(out_dir)
+    out = check_request(dirs, against, out_dir, grid, sweep, episodes)
     # the machine types each run was trained on: margins between runs of two types include the machine's
     trained = {str(d): run_machine_types(d) for d in [*dirs, *against]}
     if (warning := mixed_machines_warning(trained)) is not None:
