@@ -39,6 +39,7 @@ from morlnav.cli.main import app
 from morlnav.evaluate import pareto
 from morlnav.evaluate.run import evaluate_front_run, evaluate_run
 from morlnav.files import write_csv
+from morlnav.report.pareto_figures import read_pareto_log
 from morlnav.runs import WEIGHT_COLUMNS, load_pooled_policy, rundir
 from morlnav.runs.config import ConfigError, build_config
 from morlnav.runs.machine import MACHINE_COLUMNS, describe_machine, read_machines, this_machine
@@ -477,6 +478,30 @@ def test_cli_eval_weights_and_grid(mo_run, so_run, tmp_path):
     assert_one_line_error(cli.invoke(app, ["eval", str(so_dir), "--weights-grid", "2"]), "single-objective")
 
 
+def test_cli_eval_pools_runs_of_one_cell(mo_run, mo_run_seed1, so_run, tmp_path):
+    (_, first), (_, second), (_, so_dir) = mo_run, mo_run_seed1, so_run
+    res = cli.invoke(app, ["eval", str(first), str(second), "--episodes", "3", "--weights", "safety",
+                           "--json", str(tmp_path / "p.json")])
+    assert res.exit_code == 0, res.output
+    pooled = json.loads((tmp_path / "p.json").read_text())
+    assert pooled["seeds"] == [0, 1] and pooled["run"]["pooled"] == [str(first), str(second)]
+    for i, d in enumerate((first, second)):  # each seed's figures are its own run's
+        alone = evaluate_run(d, 3, weights=NAMED_PREFERENCES["safety"])
+        for k in ("success_rate", "collision_rate", "return"):
+            assert pooled["per_seed"][k][i] == pytest.approx(alone["per_seed"][k][0], rel=1e-6), k
+    res = cli.invoke(app, ["eval", str(first), str(second), "--episodes", "2", "--weights-grid", "1",
+                           "--json", str(tmp_path / "f.json")])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "f.json").read_text())["front"]["across_seeds"]["hypervolume"]["n"] == 2
+    for args, needles in ((["--perturb"], ["--perturb evaluates one run", "2 were given"]),
+                          (["--render", str(tmp_path / "r.gif")], ["--render evaluates one run"]),
+                          (["--engine", "mujoco"], ["--engine mujoco evaluates one run"])):
+        assert_one_line_error(cli.invoke(app, ["eval", str(first), str(second), *args]), *needles)
+    assert_one_line_error(cli.invoke(app, ["eval", str(first), str(first)]), "seed 0 is in both")
+    assert_one_line_error(cli.invoke(app, ["eval", str(first), str(so_dir)]), "cannot pool", "algo")
+    assert not (tmp_path / "r.gif").exists()
+
+
 def test_cli_compare_and_pareto(mo_run, mo_run_seed1, so_run, tmp_path, monkeypatch):
     (_, mo_dir), (_, so_dir) = mo_run, so_run
     res = cli.invoke(app, ["compare", str(so_dir), str(mo_dir), "--episodes", "3",
@@ -528,6 +553,13 @@ def test_cli_compare_and_pareto(mo_run, mo_run_seed1, so_run, tmp_path, monkeypa
     pooled = json.loads((tmp_path / "pooled" / "pareto.json").read_text())
     assert pooled["front"]["seeds"] == [0, 1] and pooled["claims"]["grid"]["hypervolume"]["n"] == 2
     assert set(pooled["trained_on"]) == {str(mo_dir), str(mo_run_seed1[1])}
+    curve = read_csv(tmp_path / "pooled" / "hypervolume_training.csv")  # one line over both runs' seeds
+    assert len({r["run"] for r in curve}) == 1 and curve[0]["run"].endswith(" (2 runs pooled)")
+    assert {r["seeds"] for r in curve} == {"2"}
+    alone = {r["episode"]: float(r["hypervolume_mean"]) for r in read_csv(out / "hypervolume_training.csv")}
+    seed1 = {int(r["episode"]): r["hypervolume"] for r in read_pareto_log(mo_run_seed1[1])}
+    for r in curve:
+        assert float(r["hypervolume_mean"]) == pytest.approx((alone[r["episode"]] + seed1[int(r["episode"])]) / 2)
     assert_one_line_error(cli.invoke(app, ["pareto", str(mo_dir), str(mo_run_seed1[1])]), "--out", "2 runs pooled")
     assert_one_line_error(cli.invoke(app, ["pareto", str(mo_dir), str(so_dir), "--out", str(tmp_path / "y")]),
                           "cannot pool", "algo")

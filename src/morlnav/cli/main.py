@@ -262,7 +262,9 @@ def train(
 
 @app.command(name="eval")
 def eval_(
-    run_dir: Annotated[Path, typer.Argument(help="A training run directory.")],
+    run_dirs: Annotated[list[Path], typer.Argument(
+        help="A training run directory, or several runs of one cell trained apart (other seeds): "
+             "their seeds are evaluated as one run's.")],
     episodes: Annotated[int, typer.Option(help="Episodes of the fixed suite (per seed, per preference).")] = 100,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the summary as JSON here.")] = None,
     render_out: Annotated[Path | None, typer.Option("--render", help="Also record episodes to a GIF/MP4.")] = None,
@@ -284,7 +286,10 @@ def eval_(
         help="--engine mujoco: burger (the TurtleBot3 Burger's motors and wheels) or idealised "
              "(strong motors, no speed limit: what the kinematic world assumes).")] = "burger",
 ) -> None:
-    """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise)."""
+    """Evaluate a trained run on the fixed seeded suite of its stage (no exploration noise).
+
+    Several runs of one cell, trained apart on other seeds, are evaluated as one run of all
+    their seeds (each seed plays the suite it plays alone)."""
     from morlnav import api
     from morlnav.agents.preferences import parse_weights, weight_grid
     from morlnav.evaluate.pareto import format_front_table
@@ -293,6 +298,13 @@ def eval_(
     from morlnav.runs.config import check_suite_size
 
     # The whole request first: nothing is evaluated or written before it is all valid.
+    if len(run_dirs) > 1:
+        one_run = [name for name, given in (("--engine mujoco", engine == "mujoco"), ("--perturb", perturb),
+                                            ("--render", render_out is not None)) if given]
+        if one_run:
+            _fail(f"{one_run[0]} evaluates one run; {len(run_dirs)} were given: pool runs only for the suite "
+                  "(--weights) or the front (--weights-grid)")
+    run_dir = run_dirs[0] if len(run_dirs) == 1 else run_dirs
     if weights is not None and weights_grid is not None:
         _fail("--weights and --weights-grid exclude each other: one preference, or a grid of them")
     if perturb and weights_grid is not None:
@@ -314,8 +326,8 @@ def eval_(
         _fail("--robot is for --engine mujoco")
     w = parse_weights(weights) if weights is not None else None
     check_episodes(episodes)
-    cfg = api.read_config(run_dir)
-    check_suite_size(len(weight_grid(weights_grid)) if weights_grid is not None else 1, len(cfg.seeds), episodes,
+    seeds = sum(len(api.read_config(d).seeds) for d in run_dirs)
+    check_suite_size(len(weight_grid(weights_grid)) if weights_grid is not None else 1, seeds, episodes,
                      "--weights-grid and --episodes")
     check_stage(stage)
     _check_output(json_out, "--json", (".json",))

@@ -112,15 +112,20 @@ def read_pareto_log(run_dir: str | os.PathLike) -> list[dict]:
 
 
 def hypervolume_figure(run_dirs: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
-                       name: str = "hypervolume_training") -> list[Path]:
+                       name: str = "hypervolume_training", *, pooled: bool = False) -> list[Path]:
     """Hypervolume over training episodes (mean over seeds, min-max band), one line per
-    run that has a ``pareto.csv``; [] if none has."""
+    run that has a ``pareto.csv``; [] if none has. ``pooled``: the runs are one cell's
+    seeds trained apart, drawn as one line over all their seeds, named by the first run."""
     out = Path(out_dir)
     names = run_names(run_dirs)
     logs = [(Path(d), read_pareto_log(d)) for d in run_dirs]
     logs = [(d, rows) for d, rows in logs if rows]
     if not logs:
         return []
+    if pooled:
+        first = logs[0][0]
+        names[str(first)] += f" ({len(logs)} runs pooled)" if len(logs) > 1 else ""
+        logs = [(first, [r for _, rows in logs for r in rows])]
     out.mkdir(parents=True, exist_ok=True)
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.subplots()

@@ -112,5 +112,5 @@ def pareto_report(run_dir, against, out_dir=None, *, grid: int = 3, sweep: int =
                          "claims": claims, "trained_on": trained, "machines_warning": warning}, out / "pareto.json")]
     paths += front_figure(front, out, [(o["label"], o["vector_return"]) for o in others])
     paths += sweep_figure(sweep_summary, out)
-    paths += hypervolume_figure(dirs, out)
+    paths += hypervolume_figure(dirs, out, pooled=True)
     return paths
