@@ -1,7 +1,7 @@
 """How long a grid takes on a pool of workers in the grid's order and costliest first.
 
 Replays the measured one-core training time of every cell of an experiment report
-(``results.json``'s ``wall_minutes``; default docs/paper's, the ``paper-morl`` grid under
+(``results.json``'s ``wall_minutes``; default docs/paper-2026-12-24's, the ``paper-morl`` grid under
 ``tuned``) through a pool of ``--workers`` workers, each cell starting on the first worker
 free: once in the grid's order, once in the order ``morlnav experiment`` starts cells
 (:func:`morlnav.experiment.runner.longest_first`, from the cells' algorithms alone, as before
@@ -9,7 +9,7 @@ training). Prints each order's makespan, and the two lower bounds (the work spre
 over the workers; the longest cell). A replay: the cells' times are fixed, shared-machine
 noise in them included.
 
-    python benchmarks/grid_order.py [docs/paper/results.json] [--workers 2 3 5]
+    python benchmarks/grid_order.py [docs/paper-2026-12-24/results.json] [--workers 2 3 5]
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def makespan(minutes: list[float], workers: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("results", nargs="?", default="docs/paper/results.json")
+    parser.add_argument("results", nargs="?", default="docs/paper-2026-12-24/results.json")
     parser.add_argument("--workers", type=int, nargs="+", default=[2, 3, 5])
     args = parser.parse_args()
     cells = json.loads(Path(args.results).read_text())["cells"]  # in the grid's order
