@@ -40,8 +40,7 @@ def steps_taken(replay, actor_target, obs_size, w, rows, n, tolerance, stride):
     chain = rb.n_step_rows(replay, rows, n, 0.99, stride, chain=True).chain
     follow = policy_follows(chain, w, lambda o, w: actor_apply(actor_target, with_weights(actor_view(obs_size, o), w)),
                             tolerance)
-    taken = jnp.cumprod((chain.going[:, 1:] & follow).astype(jnp.int32), axis=1)
-    return 1 + taken.sum(axis=1), jnp.all(chain.going, axis=1)
+    return rb.steps_taken(chain, follow).sum(axis=1), jnp.all(chain.going, axis=1)
 
 
 def main() -> None:

@@ -198,6 +198,9 @@ def test_truncated_n_step_stops_before_the_first_step_not_followed():
     np.testing.assert_array_equal(np.asarray(b.done), [1, 0, 0, 1])
     np.testing.assert_allclose(np.asarray(b.discount), [0.0625, 0.25, 0.5, 0.25])
     np.testing.assert_array_equal(np.asarray(b.obs[:, 0]), [0, 0, 0, 2])
+    # the steps each row takes (row 2 from step 2: steps 2, 3, then the episode is over)
+    np.testing.assert_array_equal(np.asarray(rb.steps_taken(chain, follow)),
+                                  [[1, 1, 1, 1], [1, 1, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0]])
     full = rb.n_step_rows(_chain_replay(), jnp.asarray([0, 2]), 4, 0.5, 1)  # all followed: n_step_rows' own
     np.testing.assert_allclose(np.asarray(full.reward[:, 0]), np.asarray(b.reward)[[0, 3], 0])
     np.testing.assert_allclose(np.asarray(full.discount), np.asarray(b.discount)[[0, 3]])

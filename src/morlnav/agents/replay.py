@@ -177,14 +177,21 @@ def n_step_rows(buf: Replay, idx, n: int, gamma: float, stride: int = 1, chain: 
     return batch._replace(preference=buf.preference[idx], one_step=one_step)
 
 
+def steps_taken(chain: Chain, follow):
+    """``(B, n)`` float mask of the steps each of ``chain``'s rows takes: step 0 always, then
+    each step ``k >= 1`` until the first that ``follow`` (``(B, n - 1)`` bool) refuses or that
+    is not ``going``."""
+    taken = jnp.cumprod((chain.going[:, 1:] & follow).astype(jnp.int32), axis=1)  # (B, n - 1)
+    return jnp.concatenate([jnp.ones_like(taken[:, :1]), taken], axis=1).astype(jnp.float32)
+
+
 def truncated_n_step(chain: Chain, follow, gamma: float) -> Batch:
     """The n-step transitions of ``chain``'s rows, each stopped before its first step ``k >= 1``
     that ``follow`` (``(B, n - 1)`` bool, for steps ``1 .. n - 1``) refuses or that is not
     ``going``: ``m`` steps taken give ``reward = sum_{k < m} gamma^k r_k``, step ``m - 1``'s
     ``next_obs`` and ``done``, and ``discount = gamma^m``. With ``follow`` all true it is
     :func:`n_step_rows`' transition; all false, the row's one-step transition."""
-    taken = jnp.cumprod((chain.going[:, 1:] & follow).astype(jnp.int32), axis=1)  # (B, n - 1)
-    taken = jnp.concatenate([jnp.ones_like(taken[:, :1]), taken], axis=1).astype(jnp.float32)  # step 0 always
+    taken = steps_taken(chain, follow)
     n = chain.going.shape[1]
     powers = jnp.power(jnp.float32(gamma), jnp.arange(n, dtype=jnp.float32))
     reward = jnp.sum((taken * powers)[..., None] * chain.reward, axis=1)
