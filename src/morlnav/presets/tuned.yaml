@@ -72,6 +72,7 @@ mo-td3:
     # Uncut n-step returns (all) and n-step returns under the behaviour preference alone
     # (behaviour) broke the safety sweep (2026-12-23/24). At ten seeds (2026-12-24): safety-heavy 1.8% on B, the A
     # sweep in order (Spearman -0.93); 2x256 networks not kept (B sweep -0.46, safety-heavy 3.5%).
+    # At fifteen seeds (2026-12-25): safety-heavy 2.2% on B, 5.7% on A; Spearman -0.71 (B), -0.66 (A).
     n_step: 3
     n_step_preferences: matched
   train:
