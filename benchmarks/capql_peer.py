@@ -28,6 +28,8 @@ exists: ``--capql-json`` reads the evaluations instead of training)::
 ``--set train.keep_checkpoints=N``) the way CAPQL's front is: MO-TD3 at CAPQL's step counts,
 and its wall-clock to CAPQL's hypervolume on the same measure (without it, the wall-clock
 comes from the run's training-time front in ``pareto.csv``: fewer preferences and episodes).
+``--curve-json`` takes those evaluations from an earlier ``--out`` of the same run instead
+(compared with CAPQL's evaluations so far, then again once CAPQL has finished).
 
 Prints a Markdown table and writes ``--out`` (JSON: every evaluation of CAPQL's front with
 its steps and training seconds, and MO-TD3's front); ``--out`` is rewritten after each of
@@ -172,6 +174,9 @@ def main() -> None:
     ap.add_argument("--match-steps", action="store_true",
                     help="also evaluate every kept policy file of the MO-TD3 run: MO-TD3 at CAPQL's step "
                          "counts, and its time to CAPQL's hypervolume on the same measure")
+    ap.add_argument("--curve-json", type=Path, default=None,
+                    help="with --match-steps: take MO-TD3's kept-policy evaluations from an earlier --out "
+                         "of the same run instead of evaluating them again")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
 
@@ -192,7 +197,13 @@ def main() -> None:
         evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out)
     if args.mo_run is None:
         return
-    curve = mo_curve(args.mo_run, weights, args.eval_episodes) if args.match_steps else []
+    if args.match_steps and args.curve_json is not None:  # the same run's curve, evaluated before
+        earlier = json.loads(args.curve_json.read_text())
+        if earlier["mo_td3"]["run"] != str(args.mo_run) or earlier["weights"] != weights.tolist():
+            ap.error(f"--curve-json {args.curve_json} holds another run's curve or other preferences")
+        curve = earlier["mo_td3"]["curve"]
+    else:
+        curve = mo_curve(args.mo_run, weights, args.eval_episodes) if args.match_steps else []
     # For each CAPQL evaluation, the kept MO-TD3 policy nearest it in steps per seed.
     matched = [min(curve, key=lambda m, n=c["steps"]: abs(m["steps_per_seed"] - n)) for c in evals] if curve else []
     # The run's newest policy is the curve's last point when its files were all kept.
@@ -213,8 +224,9 @@ def main() -> None:
     print("\n| learner | env steps per seed | hypervolume | EU | safety-heavy success | safety-heavy collisions "
           "| training seconds per seed |\n|---|---|---|---|---|---|---|")
     ours_steps = int(np.mean(record["total_steps"]))
+    ours_name = f"MO-TD3 ({len(cfg.seeds)} seed{'s' if len(cfg.seeds) > 1 else ''})"
     for name, n, r, s in (("CAPQL (morl-baselines)", final["steps"], final, final["train_seconds"]),
-                          (f"MO-TD3 ({len(cfg.seeds)} seeds)", ours_steps, ours, ours_seconds)):
+                          (ours_name, ours_steps, ours, ours_seconds)):
         print(f"| {name} | {n:,} | {r['hypervolume']:.3f} | {r['expected_utility']:.3f} | "
               f"{r['safety']['success_rate']:.1%} | {r['safety']['collision_rate']:.1%} | {s:,.0f} |")
     if matched:
@@ -227,6 +239,18 @@ def main() -> None:
                   f"{c['safety']['success_rate']:.1%} / {m['safety']['success_rate']:.1%} | "
                   f"{c['safety']['collision_rate']:.1%} / {m['safety']['collision_rate']:.1%} | "
                   f"{c['train_seconds']:,.0f} / {m['wall_seconds'] / len(cfg.seeds):,.0f} |")
+    if curve:  # the wall-clock to each of CAPQL's evaluated fronts, not only its last
+        n = len(cfg.seeds)  # the seeds ran in one program: per seed, a 1/n share of its seconds
+        print("\n| CAPQL's front at | its hypervolume | CAPQL's training seconds | MO-TD3's seconds to it, its "
+              "seeds together / per seed | ratio, seeds together / per seed |\n|---|---|---|---|---|")
+        for c in evals:
+            t = next((m["wall_seconds"] for m in curve if m["hypervolume"] >= c["hypervolume"]), None)
+            head = f"| {c['steps']:,} steps | {c['hypervolume']:.3f} | {c['train_seconds']:,.0f} |"
+            if t is None:
+                print(f"{head} not reached | — |")
+                continue
+            ratio = c["train_seconds"] / max(t, 1e-9)
+            print(f"{head} {t:,.0f} / {t / n:,.0f} | {ratio:.1f}x / {ratio * n:.1f}x |")
     if reach is not None:
         print(f"\nMO-TD3 reached CAPQL's final hypervolume after {reach:,.0f} s of its training (its seeds together), "
               f"CAPQL after {final['train_seconds']:,.0f} s: {final['train_seconds'] / max(reach, 1e-9):.1f}x")
