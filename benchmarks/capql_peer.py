@@ -115,6 +115,12 @@ def mo_curve(run_dir: Path, weights: np.ndarray, episodes: int) -> list[dict]:
     return out
 
 
+def curve_time_to(curve: list[dict], hypervolume: float) -> float | None:
+    """The run's wall seconds at the first kept policy of ``curve`` (:func:`mo_curve`) whose
+    front reached ``hypervolume``; None if none did."""
+    return next((m["wall_seconds"] for m in curve if m["hypervolume"] >= hypervolume), None)
+
+
 def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
     """Training seconds (per the run's clock) until its training-time front first reached
     ``hypervolume`` (mean over seeds), from pareto.csv and episodes.csv; None if never."""
@@ -213,7 +219,7 @@ def main() -> None:
     ours_seconds = float(record.get("wall_seconds", float("nan"))) / len(cfg.seeds)  # seeds ran in one program
     final = evals[-1]
     if curve:  # the same measure as CAPQL's: the suite's front of each kept policy
-        reach = next((m["wall_seconds"] for m in curve if m["hypervolume"] >= final["hypervolume"]), None)
+        reach = curve_time_to(curve, final["hypervolume"])
     else:  # the run's own training-time front (pareto.csv: fewer preferences and episodes)
         reach = mo_time_to(args.mo_run, final["hypervolume"])
     result = {"stage": stage, "steps_per_seed": steps, "weights": weights.tolist(), "capql": evals,
@@ -244,7 +250,7 @@ def main() -> None:
         print("\n| CAPQL's front at | its hypervolume | CAPQL's training seconds | MO-TD3's seconds to it, its "
               "seeds together / per seed | ratio, seeds together / per seed |\n|---|---|---|---|---|")
         for c in evals:
-            t = next((m["wall_seconds"] for m in curve if m["hypervolume"] >= c["hypervolume"]), None)
+            t = curve_time_to(curve, c["hypervolume"])
             head = f"| {c['steps']:,} steps | {c['hypervolume']:.3f} | {c['train_seconds']:,.0f} |"
             if t is None:
                 print(f"{head} not reached | — |")
