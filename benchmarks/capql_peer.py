@@ -29,7 +29,15 @@ exists: ``--capql-json`` reads the evaluations instead of training)::
 and its wall-clock to CAPQL's hypervolume on the same measure (without it, the wall-clock
 comes from the run's training-time front in ``pareto.csv``: fewer preferences and episodes).
 ``--curve-json`` takes those evaluations from an earlier ``--out`` of the same run instead
-(compared with CAPQL's evaluations so far, then again once CAPQL has finished).
+(compared with CAPQL's evaluations so far, then again once CAPQL has finished); a run resumed
+to more episodes since is evaluated only at its new policy files.
+
+CAPQL's whole state (networks, optimisers, replay buffer, random states, evaluations so far)
+is saved beside ``--out`` every ``--save-every`` steps; the same command with ``--resume``
+continues a stopped training from it (a full budget takes hours of one core)::
+
+    python benchmarks/capql_peer.py --stage B --steps 657000 --every 219000 --save-every 50000 \\
+        --out runs/capql/B_seed0.json --resume
 
 Prints a Markdown table and writes ``--out`` (JSON: every evaluation of CAPQL's front with
 its steps and training seconds, and MO-TD3's front); ``--out`` is rewritten after each of
@@ -87,20 +95,27 @@ def steps_at_episodes(run_dir: Path) -> dict[int, tuple[float, float]]:
     return {e: (float(np.mean(list(v.values()))), wall[e]) for e, v in per_seed.items()}
 
 
-def mo_curve(run_dir: Path, weights: np.ndarray, episodes: int) -> list[dict]:
+def mo_curve(run_dir: Path, weights: np.ndarray, episodes: int, known: list[dict] = ()) -> list[dict]:
     """MO-TD3 over its training: every kept policy file of the run, evaluated as
     :func:`mo_front` does (each alone, in a folder of its own with the run's config), with
     its steps per seed and the run's wall seconds at that episode. Needs the run's policy
-    files kept (``--set train.keep_checkpoints=N``)."""
+    files kept (``--set train.keep_checkpoints=N``). ``known``: points of an earlier curve of
+    the same run, kept where the run still has the same episode at the same steps (a run
+    resumed to more episodes is evaluated only at its new policy files)."""
     import shutil
     import tempfile
 
     from morlnav.runs.checkpoint import episodes_of
 
     at = steps_at_episodes(run_dir)
+    done = {m["episode"]: m for m in known
+            if m["episode"] in at and np.isclose(m["steps_per_seed"], at[m["episode"]][0])}
     out = []
     for f in sorted((run_dir / "policies").glob("policy-*.npz")):
         e = episodes_of(f)
+        if e in done:
+            out.append(done.pop(e))
+            continue
         if e not in at:
             continue
         with tempfile.TemporaryDirectory() as tmp:
@@ -112,7 +127,7 @@ def mo_curve(run_dir: Path, weights: np.ndarray, episodes: int) -> list[dict]:
         out.append({"episode": e, "steps_per_seed": at[e][0], "wall_seconds": at[e][1], **front})
         print(f"MO-TD3 episode {e} ({at[e][0]:,.0f} steps per seed, {at[e][1]:,.0f} s): hypervolume "
               f"{front['hypervolume']:.3f}, EU {front['expected_utility']:.3f}", flush=True)
-    return out
+    return sorted(out + list(done.values()), key=lambda m: m["episode"])  # with known points whose files were pruned
 
 
 def curve_time_to(curve: list[dict], hypervolume: float) -> float | None:
@@ -138,30 +153,93 @@ def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
     return None
 
 
+def capql_checkpoint(out: Path) -> Path:
+    """Where :func:`train_capql` keeps CAPQL's state beside ``out``: networks, optimisers,
+    replay buffer, counters, random states and the evaluations so far."""
+    return out.with_name(out.stem + ".capql.tar")
+
+
 def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episodes: int, seed: int,
-                out: Path) -> list[dict]:
+                out: Path, save_every: int | None = None, resume: bool = False) -> list[dict]:
     """Train CAPQL for ``steps`` environment steps, its front scored every ``every`` steps;
-    ``out`` is rewritten after each evaluation, so a stopped run keeps what it measured."""
+    ``out`` is rewritten after each evaluation, so a stopped run keeps what it measured.
+
+    Every ``save_every`` steps (default ``every``) and after each evaluation, CAPQL's whole
+    state goes to :func:`capql_checkpoint` (atomically); ``resume`` continues from it (same
+    stage, steps, evaluation steps, weights, episodes and seed, else refused) with its replay
+    buffer, optimisers and random states. MORL-Baselines' ``train`` resets the environment at
+    each call, so each save truncates one episode, as each evaluation does."""
+    import random
+
     import gymnasium as gym
+    import torch
     from morl_baselines.multi_policy.capql.capql import CAPQL
 
+    from morlnav.files import atomic_write
+
+    save_every = save_every or every
+    plan = {"stage": stage, "steps_per_seed": steps, "every": every, "seed": seed, "weights": weights.tolist(),
+            "eval_episodes": episodes}
     env_id = env_ids(stage)["mo"]
     agent = CAPQL(gym.make(env_id), log=False, seed=seed)
     evals, trained, seconds = [], 0, 0.0
+    path = capql_checkpoint(out)
+    if resume:
+        if not path.exists():
+            raise SystemExit(f"--resume: no CAPQL checkpoint {path}; run without --resume to start")
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        for key, value in plan.items():
+            if state["plan"].get(key) != value:
+                raise SystemExit(f"--resume: {path} was trained with {key}={state['plan'].get(key)!r}, "
+                                 f"not {value!r}")
+        agent.policy.load_state_dict(state["policy_state_dict"])  # MORL-Baselines' own save keys
+        agent.policy_optim.load_state_dict(state["policy_optimizer_state_dict"])
+        for i, (q, target) in enumerate(zip(agent.q_nets, agent.target_q_nets, strict=True)):
+            q.load_state_dict(state[f"q_net_{i}_state_dict"])
+            target.load_state_dict(state[f"target_q_net_{i}_state_dict"])
+        agent.q_optim.load_state_dict(state["q_nets_optimizer_state_dict"])
+        agent.replay_buffer = state["replay_buffer"]
+        agent.global_step, agent.num_episodes = state["global_step"], state["num_episodes"]
+        torch.set_rng_state(state["torch_rng"])
+        np.random.set_state(state["numpy_rng"])
+        random.setstate(state["python_rng"])
+        evals, trained, seconds = state["evals"], state["global_step"], state["train_seconds"]
+        print(f"CAPQL resumed at {trained:,} steps, {seconds:,.0f} s of training", flush=True)
+    elif path.exists():  # nothing already trained is overwritten
+        raise SystemExit(f"a CAPQL checkpoint exists at {path}: add --resume to continue it, or delete it to "
+                         "start again")
+    else:
+        agent.global_step, agent.num_episodes = 0, 0
+
+    def save() -> None:
+        state = {"policy_state_dict": agent.policy.state_dict(),
+                 "policy_optimizer_state_dict": agent.policy_optim.state_dict(),
+                 "q_nets_optimizer_state_dict": agent.q_optim.state_dict(), "replay_buffer": agent.replay_buffer,
+                 "plan": plan, "global_step": agent.global_step, "num_episodes": agent.num_episodes,
+                 "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state(),
+                 "python_rng": random.getstate(), "evals": evals, "train_seconds": seconds}
+        for i, (q, target) in enumerate(zip(agent.q_nets, agent.target_q_nets, strict=True)):
+            state[f"q_net_{i}_state_dict"], state[f"target_q_net_{i}_state_dict"] = q.state_dict(), target.state_dict()
+        atomic_write(path, lambda f: torch.save(state, f), durable=True)
+
     while trained < steps:
-        chunk = min(every, steps - trained)
+        next_eval = min((trained // every + 1) * every, steps)
+        chunk = min(next_eval, (trained // save_every + 1) * save_every) - trained
         t0 = time.perf_counter()
         agent.train(total_timesteps=chunk, eval_env=gym.make(env_id), ref_point=np.zeros(len(OBJECTIVES)),
                     eval_freq=10**12)
         seconds += time.perf_counter() - t0
         trained += chunk
-        front = capql_front(agent, stage, weights, episodes)
-        evals.append({"steps": trained, "train_seconds": seconds, **front})
-        print(f"CAPQL {trained:,} steps, {seconds:,.0f} s: hypervolume {front['hypervolume']:.3f}, EU "
-              f"{front['expected_utility']:.3f}, safety-heavy success {front['safety']['success_rate']:.2f} "
-              f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
-        write_json({"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist(),
-                    "capql": evals}, out)
+        if trained == next_eval:
+            front = capql_front(agent, stage, weights, episodes)
+            evals.append({"steps": trained, "train_seconds": seconds, **front})
+            print(f"CAPQL {trained:,} steps, {seconds:,.0f} s: hypervolume {front['hypervolume']:.3f}, EU "
+                  f"{front['expected_utility']:.3f}, safety-heavy success {front['safety']['success_rate']:.2f} "
+                  f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
+        save()  # before the JSON: the checkpoint is what a resume trusts
+        if trained == next_eval:
+            write_json({"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist(),
+                        "capql": evals}, out)
     return evals
 
 
@@ -172,6 +250,10 @@ def main() -> None:
     ap.add_argument("--stage", default=None, help="the stage without --mo-run (default B)")
     ap.add_argument("--steps", type=int, default=None, help="CAPQL's environment steps (default: the run's)")
     ap.add_argument("--every", type=int, default=50_000, help="steps between evaluations of CAPQL's front")
+    ap.add_argument("--save-every", type=int, default=None,
+                    help="steps between saves of CAPQL's whole state beside --out (default: --every)")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue a stopped CAPQL training from its state saved beside --out")
     ap.add_argument("--grid", type=int, default=2, help="partitions of the weights grid (2: 10 preferences, 3: 20)")
     ap.add_argument("--eval-episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
@@ -186,6 +268,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
 
+    for name in ("every", "save_every", "steps", "eval_episodes"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} must be at least 1; got {getattr(args, name)}")
     record = cfg = None
     if args.mo_run is not None:
         cfg = read_config(args.mo_run)
@@ -200,16 +285,17 @@ def main() -> None:
             ap.error("--steps is needed without --mo-run")
         steps = args.steps or int(np.mean(record["total_steps"]))
         weights = weight_grid(args.grid)
-        evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out)
+        evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out,
+                            save_every=args.save_every, resume=args.resume)
     if args.mo_run is None:
         return
+    known = []
     if args.match_steps and args.curve_json is not None:  # the same run's curve, evaluated before
         earlier = json.loads(args.curve_json.read_text())
         if earlier["mo_td3"]["run"] != str(args.mo_run) or earlier["weights"] != weights.tolist():
             ap.error(f"--curve-json {args.curve_json} holds another run's curve or other preferences")
-        curve = earlier["mo_td3"]["curve"]
-    else:
-        curve = mo_curve(args.mo_run, weights, args.eval_episodes) if args.match_steps else []
+        known = earlier["mo_td3"]["curve"]
+    curve = mo_curve(args.mo_run, weights, args.eval_episodes, known) if args.match_steps else []
     # For each CAPQL evaluation, the kept MO-TD3 policy nearest it in steps per seed.
     matched = [min(curve, key=lambda m, n=c["steps"]: abs(m["steps_per_seed"] - n)) for c in evals] if curve else []
     # The run's newest policy is the curve's last point when its files were all kept.
