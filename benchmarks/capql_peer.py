@@ -180,6 +180,7 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
     save_every = save_every or every
     plan = {"stage": stage, "steps_per_seed": steps, "every": every, "seed": seed, "weights": weights.tolist(),
             "eval_episodes": episodes}
+    report_head = {"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist()}
     env_id = env_ids(stage)["mo"]
     agent = CAPQL(gym.make(env_id), log=False, seed=seed)
     evals, trained, seconds = [], 0, 0.0
@@ -205,6 +206,8 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
         random.setstate(state["python_rng"])
         evals, trained, seconds = state["evals"], state["global_step"], state["train_seconds"]
         print(f"CAPQL resumed at {trained:,} steps, {seconds:,.0f} s of training", flush=True)
+        if evals:  # a stop between the checkpoint and the JSON left the JSON one evaluation behind
+            write_json({**report_head, "capql": evals}, out)
     elif path.exists():  # nothing already trained is overwritten
         raise SystemExit(f"a CAPQL checkpoint exists at {path}: add --resume to continue it, or delete it to "
                          "start again")
@@ -238,8 +241,7 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
                   f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
         save()  # before the JSON: the checkpoint is what a resume trusts
         if trained == next_eval:
-            write_json({"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist(),
-                        "capql": evals}, out)
+            write_json({**report_head, "capql": evals}, out)
     return evals
 
 
