@@ -159,6 +159,15 @@ def capql_checkpoint(out: Path) -> Path:
     return out.with_name(out.stem + ".capql.tar")
 
 
+def capql_modules(agent) -> dict:
+    """CAPQL's networks and optimisers by the keys of MORL-Baselines' own ``CAPQL.save``."""
+    modules = {"policy_state_dict": agent.policy, "policy_optimizer_state_dict": agent.policy_optim,
+               "q_nets_optimizer_state_dict": agent.q_optim}
+    for i, (q, target) in enumerate(zip(agent.q_nets, agent.target_q_nets, strict=True)):
+        modules[f"q_net_{i}_state_dict"], modules[f"target_q_net_{i}_state_dict"] = q, target
+    return modules
+
+
 def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episodes: int, seed: int,
                 out: Path, save_every: int | None = None, resume: bool = False) -> list[dict]:
     """Train CAPQL for ``steps`` environment steps, its front scored every ``every`` steps;
@@ -180,7 +189,7 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
     save_every = save_every or every
     plan = {"stage": stage, "steps_per_seed": steps, "every": every, "seed": seed, "weights": weights.tolist(),
             "eval_episodes": episodes}
-    report_head = {"stage": stage, "steps_per_seed": steps, "seed": seed, "weights": weights.tolist()}
+    report_head = {k: plan[k] for k in ("stage", "steps_per_seed", "seed", "weights")}  # --out's, beside "capql"
     env_id = env_ids(stage)["mo"]
     agent = CAPQL(gym.make(env_id), log=False, seed=seed)
     evals, trained, seconds = [], 0, 0.0
@@ -193,12 +202,8 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
             if state["plan"].get(key) != value:
                 raise SystemExit(f"--resume: {path} was trained with {key}={state['plan'].get(key)!r}, "
                                  f"not {value!r}")
-        agent.policy.load_state_dict(state["policy_state_dict"])  # MORL-Baselines' own save keys
-        agent.policy_optim.load_state_dict(state["policy_optimizer_state_dict"])
-        for i, (q, target) in enumerate(zip(agent.q_nets, agent.target_q_nets, strict=True)):
-            q.load_state_dict(state[f"q_net_{i}_state_dict"])
-            target.load_state_dict(state[f"target_q_net_{i}_state_dict"])
-        agent.q_optim.load_state_dict(state["q_nets_optimizer_state_dict"])
+        for key, module in capql_modules(agent).items():
+            module.load_state_dict(state[key])
         agent.replay_buffer = state["replay_buffer"]
         agent.global_step, agent.num_episodes = state["global_step"], state["num_episodes"]
         torch.set_rng_state(state["torch_rng"])
@@ -211,18 +216,13 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
     elif path.exists():  # nothing already trained is overwritten
         raise SystemExit(f"a CAPQL checkpoint exists at {path}: add --resume to continue it, or delete it to "
                          "start again")
-    else:
-        agent.global_step, agent.num_episodes = 0, 0
 
     def save() -> None:
-        state = {"policy_state_dict": agent.policy.state_dict(),
-                 "policy_optimizer_state_dict": agent.policy_optim.state_dict(),
-                 "q_nets_optimizer_state_dict": agent.q_optim.state_dict(), "replay_buffer": agent.replay_buffer,
-                 "plan": plan, "global_step": agent.global_step, "num_episodes": agent.num_episodes,
-                 "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state(),
-                 "python_rng": random.getstate(), "evals": evals, "train_seconds": seconds}
-        for i, (q, target) in enumerate(zip(agent.q_nets, agent.target_q_nets, strict=True)):
-            state[f"q_net_{i}_state_dict"], state[f"target_q_net_{i}_state_dict"] = q.state_dict(), target.state_dict()
+        state = {key: module.state_dict() for key, module in capql_modules(agent).items()}
+        state.update(replay_buffer=agent.replay_buffer, plan=plan, global_step=agent.global_step,
+                     num_episodes=agent.num_episodes, torch_rng=torch.get_rng_state(),
+                     numpy_rng=np.random.get_state(), python_rng=random.getstate(), evals=evals,
+                     train_seconds=seconds)
         atomic_write(path, lambda f: torch.save(state, f), durable=True)
 
     while trained < steps:
