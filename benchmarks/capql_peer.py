@@ -39,7 +39,8 @@ continues a stopped training from it (a full budget takes hours of one core)::
     python benchmarks/capql_peer.py --stage B --steps 657000 --every 219000 --save-every 50000 \\
         --out runs/capql/B_seed0.json --resume
 
-Prints a Markdown table and writes ``--out`` (JSON: every evaluation of CAPQL's front with
+Prints a Markdown table and writes ``--out`` (JSON, the file ``morlnav report EXP --peer FILE``
+makes a table of in the experiment's report: every evaluation of CAPQL's front with
 its steps and training seconds, and MO-TD3's front); ``--out`` is rewritten after each of
 CAPQL's evaluations, so a stopped run keeps what it measured.
 """
@@ -50,6 +51,7 @@ import argparse
 import csv
 import json
 import time
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +62,20 @@ from morlnav.evaluate import evaluate_front_run, evaluate_policy, evaluate_run
 from morlnav.evaluate.pareto import front_metrics
 from morlnav.experiment.cells import latest_record
 from morlnav.files import write_json
+from morlnav.report.peer import time_to_hypervolume
 from morlnav.runs import read_config
 from morlnav.sim.rewards import OBJECTIVES
+
+
+def _peer_name() -> str:
+    """The learner the JSON files name (the comparison may run where MORL-Baselines is not installed)."""
+    try:
+        return f"CAPQL (morl-baselines {version('morl-baselines')})"
+    except PackageNotFoundError:
+        return "CAPQL (MORL-Baselines)"
+
+
+PEER = _peer_name()
 
 
 def capql_front(agent, stage: str, weights: np.ndarray, episodes: int) -> dict:
@@ -130,12 +144,6 @@ def mo_curve(run_dir: Path, weights: np.ndarray, episodes: int, known: list[dict
     return sorted(out + list(done.values()), key=lambda m: m["episode"])  # with known points whose files were pruned
 
 
-def curve_time_to(curve: list[dict], hypervolume: float) -> float | None:
-    """The run's wall seconds at the first kept policy of ``curve`` (:func:`mo_curve`) whose
-    front reached ``hypervolume``; None if none did."""
-    return next((m["wall_seconds"] for m in curve if m["hypervolume"] >= hypervolume), None)
-
-
 def mo_time_to(run_dir: Path, hypervolume: float) -> float | None:
     """Training seconds (per the run's clock) until its training-time front first reached
     ``hypervolume`` (mean over seeds), from pareto.csv and episodes.csv; None if never."""
@@ -189,7 +197,7 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
     save_every = save_every or every
     plan = {"stage": stage, "steps_per_seed": steps, "every": every, "seed": seed, "weights": weights.tolist(),
             "eval_episodes": episodes}
-    report_head = {k: plan[k] for k in ("stage", "steps_per_seed", "seed", "weights")}  # --out's, beside "capql"
+    report_head = {"peer": PEER, **{k: plan[k] for k in ("stage", "steps_per_seed", "seed", "weights")}}  # --out's
     env_id = env_ids(stage)["mo"]
     agent = CAPQL(gym.make(env_id), log=False, seed=seed)
     evals, trained, seconds = [], 0, 0.0
@@ -280,6 +288,7 @@ def main() -> None:
     if args.capql_json is not None:
         done = json.loads(args.capql_json.read_text())
         stage, steps, evals = done["stage"], done["steps_per_seed"], done["capql"]
+        peer = done.get("peer", PEER)
         weights = np.asarray(done["weights"], np.float32)
     else:
         stage = cfg.env.stage if cfg is not None else (args.stage or "B")
@@ -287,6 +296,7 @@ def main() -> None:
             ap.error("--steps is needed without --mo-run")
         steps = args.steps or int(np.mean(record["total_steps"]))
         weights = weight_grid(args.grid)
+        peer = PEER
         evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out,
                             save_every=args.save_every, resume=args.resume)
     if args.mo_run is None:
@@ -307,10 +317,10 @@ def main() -> None:
     ours_seconds = float(record.get("wall_seconds", float("nan"))) / len(cfg.seeds)  # seeds ran in one program
     final = evals[-1]
     if curve:  # the same measure as CAPQL's: the suite's front of each kept policy
-        reach = curve_time_to(curve, final["hypervolume"])
+        reach = time_to_hypervolume(curve, final["hypervolume"])
     else:  # the run's own training-time front (pareto.csv: fewer preferences and episodes)
         reach = mo_time_to(args.mo_run, final["hypervolume"])
-    result = {"stage": stage, "steps_per_seed": steps, "weights": weights.tolist(), "capql": evals,
+    result = {"peer": peer, "stage": stage, "steps_per_seed": steps, "weights": weights.tolist(), "capql": evals,
               "mo_td3": {**ours, "run": str(args.mo_run), "seeds": list(cfg.seeds),
                          "train_seconds_per_seed": ours_seconds, "seconds_to_capql_hypervolume": reach,
                          "curve": curve, "at_capql_steps": matched}}
@@ -338,7 +348,7 @@ def main() -> None:
         print("\n| CAPQL's front at | its hypervolume | CAPQL's training seconds | MO-TD3's seconds to it, its "
               "seeds together / per seed | ratio, seeds together / per seed |\n|---|---|---|---|---|")
         for c in evals:
-            t = curve_time_to(curve, c["hypervolume"])
+            t = time_to_hypervolume(curve, c["hypervolume"])
             head = f"| {c['steps']:,} steps | {c['hypervolume']:.3f} | {c['train_seconds']:,.0f} |"
             if t is None:
                 print(f"{head} not reached | — |")

@@ -498,6 +498,103 @@ def test_report_has_every_figure_and_table(report):
     assert cache.stat().st_mtime_ns == stamp
 
 
+def peer_file(path: Path, **change) -> Path:
+    """A peer comparison as benchmarks/capql_peer.py writes it, with hand-picked numbers."""
+
+    def front(hv, eu, success, collisions, **more):
+        return {"hypervolume": hv, "expected_utility": eu,
+                "safety": {"success_rate": success, "collision_rate": collisions}, **more}
+
+    curve = [front(0.25, 0.62, 0.3, 0.4, episode=10, steps_per_seed=90.0, wall_seconds=40.0),
+             front(0.45, 0.75, 0.6, 0.2, episode=15, steps_per_seed=150.0, wall_seconds=80.0),
+             front(0.55, 0.82, 0.9, 0.05, episode=20, steps_per_seed=210.0, wall_seconds=120.0)]
+    data = {"stage": "empty", "steps_per_seed": 200, "weights": [[1, 0, 0, 0], [0, 1, 0, 0]],
+            "capql": [front(0.2, 0.6, 0.5, 0.3, steps=100, train_seconds=1000.0),
+                      front(0.5, 0.8, 0.8, 0.1, steps=200, train_seconds=2000.0)],
+            "mo_td3": front(0.55, 0.82, 0.9, 0.05, run="/somewhere/mo-td3-run", seeds=[0, 1],
+                            curve=curve, at_capql_steps=[curve[0], curve[2]])}
+    for dotted, value in change.items():
+        *parents, last = dotted.split("__")
+        target = data
+        for key in parents:
+            target = target[int(key)] if isinstance(target, list) else target[key]
+        if value is None:
+            del target[last]
+        else:
+            target[last] = value
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_report_peer_section_against_hand_worked_numbers(report, tmp_path):
+    from morlnav.report.experiment_report import write_report
+    from morlnav.report.peer import peer_rows, read_peer
+
+    out, _ = report
+    peer = peer_file(tmp_path / "B_vs.json")
+    # MO-TD3's curve first reaches 0.2 at 40 s (its two seeds' program: 20 s per seed) and 0.5
+    # at 120 s (60 s per seed): 1000/40 = 25x and 2000/120 = 16.7x together, twice that per seed.
+    rows = peer_rows(read_peer(peer))
+    assert [r["seconds_together"] for r in rows] == [40.0, 120.0]
+    assert [r["seconds_per_seed"] for r in rows] == [20.0, 60.0]
+    assert rows[0]["speedup_together"] == 25.0 and rows[0]["speedup_per_seed"] == 50.0
+    assert rows[1]["speedup_together"] == pytest.approx(2000 / 120)
+    write_report(out, tmp_path / "rep", episodes=2, peers=[peer])
+    md = (tmp_path / "rep" / "report.md").read_text()
+    section = md[md.index("## A peer's multi-objective learner"):]
+    assert "| 100 | 1,000 | 0.200 / 0.600 | 50.0% / 30.0% | 10 (90) | 0.250 / 0.620 | 30.0% / 40.0% " \
+           "| 40 / 20 | 25.0× / 50.0× |" in section
+    assert "| 200 | 2,000 | 0.500 / 0.800 | 80.0% / 10.0% | 20 (210) | 0.550 / 0.820 | 90.0% / 5.0% " \
+           "| 120 / 60 | 16.7× / 33.3× |" in section
+    assert "hypervolume and EU at equal steps: **met**" in section
+    assert "**met** seed for seed, **met** with the seeds' time counted together" in section
+    assert "`mo-td3-run` (2 seeds in one program)" in section and "/somewhere" not in section
+    verdict = json.loads((tmp_path / "rep" / "results.json").read_text())["peers"][0]["verdict"]
+    assert verdict == {"steps": 200, "front_at_equal_steps": True, "faster_together": True, "faster_per_seed": True}
+    assert "s multi-objective learner</h2>" in (tmp_path / "rep" / "index.html").read_text()
+    # The peer's front ahead in EU at the budget, and MO-TD3 only 8x sooner counting its seeds together.
+    behind = peer_file(tmp_path / "behind.json", capql__1__expected_utility=0.83, capql__1__train_seconds=960.0)
+    write_report(out, tmp_path / "rep2", episodes=2, peers=[behind])
+    section = (tmp_path / "rep2" / "report.md").read_text()
+    assert "hypervolume and EU at equal steps: **not met**" in section
+    assert "**met** seed for seed, **not met** with the seeds' time counted together" in section
+    assert "| 8.0× / 16.0× |" in section
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"capql__0__hypervolume": None}, "no field 'capql[0].hypervolume'"),
+    ({"capql": []}, "'capql' must be a non-empty list"),
+    ({"mo_td3__seeds": []}, "'mo_td3.seeds' must be a non-empty list"),
+    ({"capql__1__train_seconds": "slow"}, "'capql[1].train_seconds' must be a number"),
+    ({"mo_td3__curve__2__safety": {"success_rate": 0.9}}, "no field 'mo_td3.curve[2].safety.collision_rate'"),
+    ({"mo_td3__at_capql_steps": []}, None),  # no matched points: the table says so with dashes
+    ({"stage": "A"}, "its stage is 'A'; the experiment has no cell on it (stages: empty)"),
+])
+def test_report_refuses_a_bad_peer_file(report, tmp_path, change, message):
+    out, _ = report
+    peer = peer_file(tmp_path / "peer.json", **change)
+    result = runner.invoke(app, ["report", str(out), "--out", str(tmp_path / "rep"), "--episodes", "2",
+                                 "--peer", str(peer)])
+    if message is None:
+        assert result.exit_code == 0, result.output
+        assert "hypervolume and EU at equal steps: **not measured**" in (tmp_path / "rep" / "report.md").read_text()
+        return
+    assert result.exit_code == 2 and message in result.output and str(peer) in result.output
+    assert len(result.output.strip().splitlines()) == 1 and not (tmp_path / "rep").exists()
+
+
+def test_report_refuses_a_peer_file_that_is_not_one(report, tmp_path):
+    out, _ = report
+    for text, message in (("{", "not JSON"), ("[1, 2]", "not a comparison")):
+        (tmp_path / "bad.json").write_text(text)
+        result = runner.invoke(app, ["report", str(out), "--out", str(tmp_path / "rep"), "--peer",
+                                     str(tmp_path / "bad.json")])
+        assert result.exit_code == 2 and message in result.output
+    result = runner.invoke(app, ["report", str(out), "--out", str(tmp_path / "rep"), "--peer",
+                                 str(tmp_path / "missing.json")])
+    assert result.exit_code == 2 and "cannot read it" in result.output and not (tmp_path / "rep").exists()
+
+
 def test_report_page_is_self_contained(report, tmp_path):
     out, _ = report
     page = (out / "report" / "index.html").read_text()

@@ -668,10 +668,11 @@ def _check_transfer(option: str = "--transfer") -> None:
         _fail(f"{option}: {exc}")
 
 
-def _write_report(exp_dir: Path, report_out: Path, console, episodes: int = 100, transfer: bool = False) -> None:
+def _write_report(exp_dir: Path, report_out: Path, console, episodes: int = 100, transfer: bool = False,
+                  peers: list[Path] = ()) -> None:
     from morlnav.report.experiment_report import write_report
 
-    for p in write_report(exp_dir, report_out, episodes=episodes, console=console, transfer=transfer):
+    for p in write_report(exp_dir, report_out, episodes=episodes, console=console, transfer=transfer, peers=peers):
         console.print(f"wrote {escape(str(p))}")
 
 
@@ -683,6 +684,9 @@ def report_(
     transfer: Annotated[bool, typer.Option(
         help="A transfer column: each cell's suite also in MuJoCo with a wheeled TurtleBot3 (success there, "
              "and the gap); needs pip install -e '.\\[mujoco]'.")] = False,
+    peer: Annotated[list[Path] | None, typer.Option(
+        help="A peer's multi-objective learner against MO-TD3: the JSON that benchmarks/capql_peer.py "
+             "--mo-run RUN ... --out FILE wrote (a table per file; repeat for more).")] = None,
 ) -> None:
     """The experiment's report: index.html, report.md with its figures, results.tex (tables for a paper)."""
     from morlnav.experiment import read_experiment
@@ -692,7 +696,7 @@ def report_(
     read_experiment(exp_dir)  # an experiment there, before anything is evaluated
     report_out = out if out is not None else exp_dir / "report"
     _check_folder(report_out, "--out")
-    _write_report(exp_dir, report_out, _console(), episodes, transfer)
+    _write_report(exp_dir, report_out, _console(), episodes, transfer, peer or [])
 
 
 DEMO_EPISODES = 1000  # ~2 minutes of training on 2 cores with the tuned preset (16 environments)

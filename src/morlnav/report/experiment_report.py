@@ -63,6 +63,7 @@ from morlnav.report.figures import (
     training_panel,
 )
 from morlnav.report.pareto_figures import front_figure
+from morlnav.report.peer import peer_rows, peer_section, peer_verdict, read_peer
 from morlnav.runs.config import ConfigError
 from morlnav.runs.machine import describe_machine, machine_types, read_machines, this_machine, trained_on
 from morlnav.runs.rundir import EVALUATION, FRONT, MACHINES, PREFERENCE_EVALUATION, TRANSFER
@@ -414,13 +415,16 @@ def _compare_table(stage: str, cells: list[_CellResults]) -> Table:
 
 
 def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes: int = 100,
-                 console=None, transfer: bool = False) -> list[Path]:
+                 console=None, transfer: bool = False, peers: list[str | Path] = ()) -> list[Path]:
     """Evaluate (or read the cached evaluations of) every trained cell of the experiment in
     ``exp_dir`` and write the report into ``out`` (default ``exp_dir/report``); returns the
     paths of ``index.html``, ``report.md``, ``results.tex`` and ``results.json``.
 
     ``transfer``: also play each cell's suite in MuJoCo (the ``mujoco`` extra) and give the
-    suite table a transfer column (success there and the gap)."""
+    suite table a transfer column (success there and the gap).
+
+    ``peers``: comparisons with a peer's multi-objective learner (``benchmarks/capql_peer.py``'s
+    ``--out``, :mod:`morlnav.report.peer`), each a table in the report."""
     exp_dir = Path(exp_dir)
     exp = read_experiment(exp_dir)
     check_episodes(episodes)
@@ -428,6 +432,8 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
         from morlnav.evaluate.transfer import check_engine
 
         check_engine("mujoco")
+    stages = sorted({c.config.env.stage for c in exp.cells})
+    compared = [(Path(p), read_peer(p, stages)) for p in peers]  # checked before anything is evaluated
     out = Path(out) if out is not None else exp_dir / "report"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
@@ -480,6 +486,8 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     claims = {c.name: cell_claims(c, cells) for c in multi}
     if multi:
         sections.append(_multi_section(cells, multi, figures, claims))
+    if compared:
+        sections.append(peer_section(compared))
 
     title = f"morlnav experiment {exp.name}"
     when = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -492,6 +500,8 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     paths.append(write_json({"experiment": exp.name, "episodes": episodes, "machine": report_machine,
                              "findings": found,
                              "pooled_success": pooled, "claims": claims,
+                             "peers": [{"file": str(p), "stage": c["stage"], "verdict": peer_verdict(c),
+                                        "rows": peer_rows(c)} for p, c in compared],
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),

@@ -1,0 +1,182 @@
+"""A peer's multi-objective learner beside MO-TD3, as a report section.
+
+The comparison itself is made by ``benchmarks/capql_peer.py`` (MORL-Baselines' CAPQL trained on
+``morlnav/MO-Stage<X>-v0`` unchanged, in a venv with PyTorch): its ``--out`` JSON holds every
+evaluation of the peer's front (steps, training seconds, hypervolume, expected utility, the
+safety-heavy point) and MO-TD3's front over its own training, each kept policy scored on the
+same suite and preferences. ``morlnav report EXP --peer FILE`` reads that file (:func:`read_peer`)
+and adds the issue's table: at each of the peer's evaluations, both fronts at equal environment
+steps, and how much sooner MO-TD3 reached the peer's hypervolume (:func:`peer_rows`), with the
+verdict on the two targets: MO-TD3 ≥ the peer in hypervolume and EU at equal steps, and ≥ 10×
+faster to the same hypervolume.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from morlnav.report.document import Section, Table
+from morlnav.runs.config import ConfigError
+
+SPEED_TARGET = 10.0  # the issue's "≥ 10× faster to the same hypervolume"
+PEER_NAME = "CAPQL (MORL-Baselines)"  # files written before capql_peer named its learner
+
+_FRONT = ("hypervolume", "expected_utility", "safety.success_rate", "safety.collision_rate")
+_EVALUATION = ("steps", "train_seconds", *_FRONT)
+_CURVE = ("episode", "steps_per_seed", "wall_seconds", *_FRONT)
+
+
+def time_to_hypervolume(curve: list[dict], hypervolume: float) -> float | None:
+    """The wall seconds of the first point of ``curve`` (MO-TD3's kept policies, in training
+    order) whose front reached ``hypervolume``; None if none did."""
+    return next((m["wall_seconds"] for m in curve if m["hypervolume"] >= hypervolume), None)
+
+
+def _field(record: dict, dotted: str, where: str, path: Path):
+    value = record
+    for part in dotted.split("."):
+        if not isinstance(value, dict) or part not in value:
+            raise ConfigError(f"--peer {path}: no field '{where}{dotted}'; give a file written by "
+                              "benchmarks/capql_peer.py --mo-run RUN ... --out FILE")
+        value = value[part]
+    if dotted in ("stage", "mo_td3.run", "peer"):
+        return value
+    if dotted in ("mo_td3.seeds", "weights"):
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"--peer {path}: '{where}{dotted}' must be a non-empty list; got {value!r}")
+        return value
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or value != value or value < 0:
+        raise ConfigError(f"--peer {path}: '{where}{dotted}' must be a number ≥ 0; got {value!r}")
+    return value
+
+
+def read_peer(path: str | Path, stages: list[str] | None = None) -> dict:
+    """The comparison in ``path`` (``benchmarks/capql_peer.py``'s ``--out`` with ``--mo-run``),
+    checked field by field: a :class:`ConfigError` naming the first missing or bad one, or the
+    stage when ``stages`` (the experiment's) does not hold it."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as e:
+        raise ConfigError(f"--peer {path}: cannot read it ({e.strerror or e})") from None
+    except ValueError as e:
+        raise ConfigError(f"--peer {path}: not JSON ({e})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"--peer {path}: not a comparison (a JSON object with 'capql' and 'mo_td3')")
+    for key in ("stage", "weights", "mo_td3.run", "mo_td3.seeds", *(f"mo_td3.{k}" for k in _FRONT)):
+        _field(data, key, "", path)
+    evals = data.get("capql")
+    if not isinstance(evals, list) or not evals:
+        raise ConfigError(f"--peer {path}: 'capql' must be a non-empty list of the peer's evaluations")
+    for i, e in enumerate(evals):
+        for key in _EVALUATION:
+            _field(e, key, f"capql[{i}].", path)
+    for name in ("curve", "at_capql_steps"):
+        points = data["mo_td3"].get(name, [])
+        if not isinstance(points, list):
+            raise ConfigError(f"--peer {path}: 'mo_td3.{name}' must be a list; got {points!r}")
+        for i, m in enumerate(points):
+            for key in _CURVE:
+                _field(m, key, f"mo_td3.{name}[{i}].", path)
+    matched = data["mo_td3"].get("at_capql_steps", [])
+    if matched and len(matched) != len(evals):
+        raise ConfigError(f"--peer {path}: 'mo_td3.at_capql_steps' has {len(matched)} points for "
+                          f"{len(evals)} evaluations in 'capql'")
+    if stages is not None and data["stage"] not in stages:
+        raise ConfigError(f"--peer {path}: its stage is {data['stage']!r}; the experiment has no cell on it "
+                          f"(stages: {', '.join(stages)})")
+    return data
+
+
+def peer_rows(peer: dict) -> list[dict]:
+    """One row per evaluation of the peer's front: the peer, MO-TD3's kept policy nearest it in
+    steps per seed, and MO-TD3's seconds to the peer's hypervolume with the speed-ups (the
+    seeds trained in one program: together, its wall seconds; per seed, divided by the seeds)."""
+    mo = peer["mo_td3"]
+    seeds = len(mo["seeds"])
+    curve = mo.get("curve", [])
+    matched = mo.get("at_capql_steps") or [None] * len(peer["capql"])
+    rows = []
+    for e, m in zip(peer["capql"], matched, strict=True):
+        reach = time_to_hypervolume(curve, e["hypervolume"]) if curve else None
+        together = e["train_seconds"] / reach if reach else None
+        rows.append({"peer": e, "mo_td3": m, "seconds_together": reach,
+                     "seconds_per_seed": reach / seeds if reach is not None else None,
+                     "speedup_together": together, "speedup_per_seed": together * seeds if together else None})
+    return rows
+
+
+def peer_verdict(peer: dict, rows: list[dict] | None = None) -> dict:
+    """The two targets at the peer's last evaluation (its budget): MO-TD3 at the same steps ≥ the
+    peer in hypervolume and EU, and ≥ 10× faster to the peer's hypervolume (per seed and with
+    the seeds' time together). None where the file cannot tell (no MO-TD3 curve)."""
+    last = (rows or peer_rows(peer))[-1]
+    e, m = last["peer"], last["mo_td3"]
+    front = None if m is None else (m["hypervolume"] >= e["hypervolume"]
+                                    and m["expected_utility"] >= e["expected_utility"])
+    speed = {k: (None if last[f"speedup_{k}"] is None else last[f"speedup_{k}"] >= SPEED_TARGET)
+             for k in ("together", "per_seed")}
+    return {"steps": e["steps"], "front_at_equal_steps": front, "faster_together": speed["together"],
+            "faster_per_seed": speed["per_seed"]}
+
+
+def _pair(a: float, b: float, digits: int = 3) -> str:
+    return f"{a:.{digits}f} / {b:.{digits}f}"
+
+
+def _safety(point: dict) -> str:
+    s = point["safety"]
+    return f"{s['success_rate']:.1%} / {s['collision_rate']:.1%}"
+
+
+def _times(x: float | None, digits: int = 0) -> str:
+    return "—" if x is None else f"{x:,.{digits}f}"
+
+
+def _yes(flag: bool | None) -> str:
+    return {True: "met", False: "not met", None: "not measured"}[flag]
+
+
+def peer_section(peers: list[tuple[Path, dict]]) -> Section:
+    """The report's section on the peers of ``peers`` (each its file and :func:`read_peer`'s
+    dict): a table per file and the verdict on the issue's two targets."""
+    section = Section("A peer's multi-objective learner")
+    for i, (path, peer) in enumerate(peers, 1):
+        name = peer.get("peer") or PEER_NAME
+        mo = peer["mo_td3"]
+        seeds = len(mo["seeds"])
+        rows = peer_rows(peer)
+        verdict = peer_verdict(peer, rows)
+        section.add(
+            f"{name} trained on `morlnav/MO-Stage{peer['stage']}-v0` unchanged, one seed, "
+            f"{peer['steps_per_seed']:,} environment steps (`{path.name}`, from benchmarks/capql_peer.py). "
+            f"Each front is scored on this stage's suite: hypervolume and expected utility over "
+            f"{len(peer['weights'])} preferences, and the safety-heavy point; against MO-TD3 run "
+            f"`{Path(mo['run']).name}` ({seeds} seed{'s' if seeds > 1 else ''} in one program), each kept "
+            "policy scored the same way. Seconds are training seconds; MO-TD3's are its program's (all seeds) "
+            "and per seed (divided by the seeds).",
+            f"At the peer's last evaluation ({verdict['steps']:,} steps): MO-TD3 ≥ the peer in hypervolume and "
+            f"EU at equal steps: **{_yes(verdict['front_at_equal_steps'])}**; ≥ {SPEED_TARGET:.0f}× faster to "
+            f"its hypervolume: **{_yes(verdict['faster_per_seed'])}** seed for seed, "
+            f"**{_yes(verdict['faster_together'])}** with the seeds' time counted together.")
+        table_rows = []
+        for r in rows:
+            e, m = r["peer"], r["mo_td3"]
+            table_rows.append([
+                f"{e['steps']:,}", f"{e['train_seconds']:,.0f}",
+                _pair(e["hypervolume"], e["expected_utility"]), _safety(e),
+                "—" if m is None else f"{m['episode']} ({m['steps_per_seed']:,.0f})",
+                "—" if m is None else _pair(m["hypervolume"], m["expected_utility"]),
+                "—" if m is None else _safety(m),
+                f"{_times(r['seconds_together'])} / {_times(r['seconds_per_seed'])}",
+                f"{_times(r['speedup_together'], 1)}× / {_times(r['speedup_per_seed'], 1)}×"])
+        section.add(Table(
+            f"{name} against MO-TD3, stage {peer['stage']}",
+            ["peer at steps", "peer seconds", "peer HV / EU", "peer safety-heavy success / collisions",
+             "MO-TD3 episode (steps per seed)", "MO-TD3 HV / EU", "MO-TD3 safety-heavy success / collisions",
+             "MO-TD3 seconds to the peer's HV, together / per seed", "speed-up, together / per seed"],
+            table_rows, label=f"peer-{peer['stage']}-{i}",
+            note=f"MO-TD3 at its budget: {_pair(mo['hypervolume'], mo['expected_utility'])} (HV / EU), "
+                 f"safety-heavy {_safety(mo)}."))
+    return section
