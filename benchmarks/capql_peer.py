@@ -288,7 +288,7 @@ def main() -> None:
     if args.capql_json is not None:
         done = json.loads(args.capql_json.read_text())
         stage, steps, evals = done["stage"], done["steps_per_seed"], done["capql"]
-        peer = done.get("peer", PEER)
+        peer, seed = done.get("peer", PEER), done.get("seed")
         weights = np.asarray(done["weights"], np.float32)
     else:
         stage = cfg.env.stage if cfg is not None else (args.stage or "B")
@@ -296,7 +296,7 @@ def main() -> None:
             ap.error("--steps is needed without --mo-run")
         steps = args.steps or int(np.mean(record["total_steps"]))
         weights = weight_grid(args.grid)
-        peer = PEER
+        peer, seed = PEER, args.seed
         evals = train_capql(stage, steps, args.every, weights, args.eval_episodes, args.seed, args.out,
                             save_every=args.save_every, resume=args.resume)
     if args.mo_run is None:
@@ -320,7 +320,8 @@ def main() -> None:
         reach = time_to_hypervolume(curve, final["hypervolume"])
     else:  # the run's own training-time front (pareto.csv: fewer preferences and episodes)
         reach = mo_time_to(args.mo_run, final["hypervolume"])
-    result = {"peer": peer, "stage": stage, "steps_per_seed": steps, "weights": weights.tolist(), "capql": evals,
+    result = {"peer": peer, "seed": seed, "stage": stage, "steps_per_seed": steps, "weights": weights.tolist(),
+              "capql": evals,
               "mo_td3": {**ours, "run": str(args.mo_run), "seeds": list(cfg.seeds),
                          "train_seconds_per_seed": ours_seconds, "seconds_to_capql_hypervolume": reach,
                          "curve": curve, "at_capql_steps": matched}}

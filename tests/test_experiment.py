@@ -508,7 +508,8 @@ def peer_file(path: Path, **change) -> Path:
     curve = [front(0.25, 0.62, 0.3, 0.4, episode=10, steps_per_seed=90.0, wall_seconds=40.0),
              front(0.45, 0.75, 0.6, 0.2, episode=15, steps_per_seed=150.0, wall_seconds=80.0),
              front(0.55, 0.82, 0.9, 0.05, episode=20, steps_per_seed=210.0, wall_seconds=120.0)]
-    data = {"stage": "empty", "steps_per_seed": 200, "weights": [[1, 0, 0, 0], [0, 1, 0, 0]],
+    data = {"peer": "CAPQL (morl-baselines 1.3.0)", "seed": 3, "stage": "empty", "steps_per_seed": 200,
+            "weights": [[1, 0, 0, 0], [0, 1, 0, 0]],
             "capql": [front(0.2, 0.6, 0.5, 0.3, steps=100, train_seconds=1000.0),
                       front(0.5, 0.8, 0.8, 0.1, steps=200, train_seconds=2000.0)],
             "mo_td3": front(0.55, 0.82, 0.9, 0.05, run="/somewhere/mo-td3-run", seeds=[0, 1],
@@ -549,16 +550,21 @@ def test_report_peer_section_against_hand_worked_numbers(report, tmp_path):
     assert "hypervolume and EU at equal steps: **met**" in section
     assert "**met** seed for seed, **met** with the seeds' time counted together" in section
     assert "`mo-td3-run` (2 seeds in one program)" in section and "/somewhere" not in section
+    assert "CAPQL (morl-baselines 1.3.0) trained on `morlnav/MO-Stageempty-v0` unchanged, seed 3, 200 environment " \
+           "steps" in section
     verdict = json.loads((tmp_path / "rep" / "results.json").read_text())["peers"][0]["verdict"]
     assert verdict == {"steps": 200, "front_at_equal_steps": True, "faster_together": True, "faster_per_seed": True}
     assert "s multi-objective learner</h2>" in (tmp_path / "rep" / "index.html").read_text()
     # The peer's front ahead in EU at the budget, and MO-TD3 only 8x sooner counting its seeds together.
-    behind = peer_file(tmp_path / "behind.json", capql__1__expected_utility=0.83, capql__1__train_seconds=960.0)
+    behind = peer_file(tmp_path / "behind.json", capql__1__expected_utility=0.83, capql__1__train_seconds=960.0,
+                       steps_per_seed=300, seed=None, peer=None)
     write_report(out, tmp_path / "rep2", episodes=2, peers=[behind])
     section = (tmp_path / "rep2" / "report.md").read_text()
     assert "hypervolume and EU at equal steps: **not met**" in section
     assert "**met** seed for seed, **not met** with the seeds' time counted together" in section
     assert "| 8.0× / 16.0× |" in section
+    assert "CAPQL (MORL-Baselines) trained on `morlnav/MO-Stageempty-v0` unchanged, one seed, 200 of its planned " \
+           "300 environment steps (still training)" in section
 
 
 @pytest.mark.parametrize("change, message", [

@@ -148,9 +148,13 @@ def peer_section(peers: list[tuple[Path, dict]]) -> Section:
         seeds = len(mo["seeds"])
         rows = peer_rows(peer)
         verdict = peer_verdict(peer, rows)
+        trained = peer["capql"][-1]["steps"]
+        budget = f"{trained:,} environment steps" if trained >= peer["steps_per_seed"] else \
+            f"{trained:,} of its planned {peer['steps_per_seed']:,} environment steps (still training)"
+        seed = f"seed {peer['seed']}" if isinstance(peer.get("seed"), int) else "one seed"
         section.add(
-            f"{name} trained on `morlnav/MO-Stage{peer['stage']}-v0` unchanged, one seed, "
-            f"{peer['steps_per_seed']:,} environment steps (`{path.name}`, from benchmarks/capql_peer.py). "
+            f"{name} trained on `morlnav/MO-Stage{peer['stage']}-v0` unchanged, {seed}, {budget} "
+            f"(`{path.name}`, from benchmarks/capql_peer.py). "
             f"Each front is scored on this stage's suite: hypervolume and expected utility over "
             f"{len(peer['weights'])} preferences, and the safety-heavy point; against MO-TD3 run "
             f"`{Path(mo['run']).name}` ({seeds} seed{'s' if seeds > 1 else ''} in one program), each kept "
