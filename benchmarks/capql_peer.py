@@ -62,7 +62,7 @@ from morlnav.evaluate import evaluate_front_run, evaluate_policy, evaluate_run
 from morlnav.evaluate.pareto import front_metrics
 from morlnav.experiment.cells import latest_record
 from morlnav.files import write_json
-from morlnav.report.peer import time_to_hypervolume
+from morlnav.report.peer import PEER_NAME, peer_rows, time_to_hypervolume
 from morlnav.runs import read_config
 from morlnav.sim.rewards import OBJECTIVES
 
@@ -72,7 +72,7 @@ def _peer_name() -> str:
     try:
         return f"CAPQL (morl-baselines {version('morl-baselines')})"
     except PackageNotFoundError:
-        return "CAPQL (MORL-Baselines)"
+        return PEER_NAME
 
 
 PEER = _peer_name()
@@ -344,18 +344,18 @@ def main() -> None:
                   f"{c['safety']['success_rate']:.1%} / {m['safety']['success_rate']:.1%} | "
                   f"{c['safety']['collision_rate']:.1%} / {m['safety']['collision_rate']:.1%} | "
                   f"{c['train_seconds']:,.0f} / {m['wall_seconds'] / len(cfg.seeds):,.0f} |")
-    if curve:  # the wall-clock to each of CAPQL's evaluated fronts, not only its last
-        n = len(cfg.seeds)  # the seeds ran in one program: per seed, a 1/n share of its seconds
+    if curve:  # the wall-clock to each of CAPQL's evaluated fronts, not only its last (the report's rows)
         print("\n| CAPQL's front at | its hypervolume | CAPQL's training seconds | MO-TD3's seconds to it, its "
               "seeds together / per seed | ratio, seeds together / per seed |\n|---|---|---|---|---|")
-        for c in evals:
-            t = time_to_hypervolume(curve, c["hypervolume"])
+        for r in peer_rows(result):
+            c, t = r["peer"], r["seconds_together"]
             head = f"| {c['steps']:,} steps | {c['hypervolume']:.3f} | {c['train_seconds']:,.0f} |"
             if t is None:
                 print(f"{head} not reached | — |")
                 continue
-            ratio = c["train_seconds"] / max(t, 1e-9)
-            print(f"{head} {t:,.0f} / {t / n:,.0f} | {ratio:.1f}x / {ratio * n:.1f}x |")
+            together, per_seed = (("—" if x is None else f"{x:.1f}x") for x in (r["speedup_together"],
+                                                                               r["speedup_per_seed"]))
+            print(f"{head} {t:,.0f} / {r['seconds_per_seed']:,.0f} | {together} / {per_seed} |")
     if reach is not None:
         print(f"\nMO-TD3 reached CAPQL's final hypervolume after {reach:,.0f} s of its training (its seeds together), "
               f"CAPQL after {final['train_seconds']:,.0f} s: {final['train_seconds'] / max(reach, 1e-9):.1f}x")

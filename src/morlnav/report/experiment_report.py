@@ -63,7 +63,7 @@ from morlnav.report.figures import (
     training_panel,
 )
 from morlnav.report.pareto_figures import front_figure
-from morlnav.report.peer import peer_rows, peer_section, peer_verdict, read_peer
+from morlnav.report.peer import compare_peer, peer_section, read_peer
 from morlnav.runs.config import ConfigError
 from morlnav.runs.machine import describe_machine, machine_types, read_machines, this_machine, trained_on
 from morlnav.runs.rundir import EVALUATION, FRONT, MACHINES, PREFERENCE_EVALUATION, TRANSFER
@@ -433,7 +433,10 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
 
         check_engine("mujoco")
     stages = sorted({c.config.env.stage for c in exp.cells})
-    compared = [(Path(p), read_peer(p, stages)) for p in peers]  # checked before anything is evaluated
+    compared = []
+    for path in peers:  # each checked before anything is evaluated
+        peer = read_peer(path, stages)
+        compared.append((peer, compare_peer(path, peer)))
     out = Path(out) if out is not None else exp_dir / "report"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
@@ -500,8 +503,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     paths.append(write_json({"experiment": exp.name, "episodes": episodes, "machine": report_machine,
                              "findings": found,
                              "pooled_success": pooled, "claims": claims,
-                             "peers": [{"file": str(p), "stage": c["stage"], "verdict": peer_verdict(c),
-                                        "rows": peer_rows(c)} for p, c in compared],
+                             "peers": [comparison for _, comparison in compared],
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),

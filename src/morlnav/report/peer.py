@@ -33,20 +33,19 @@ def time_to_hypervolume(curve: list[dict], hypervolume: float) -> float | None:
     return next((m["wall_seconds"] for m in curve if m["hypervolume"] >= hypervolume), None)
 
 
-def _field(record: dict, dotted: str, where: str, path: Path):
+def _field(record: dict, dotted: str, where: str, path: Path, kind: str = "number"):
+    """``record``'s field ``dotted`` (``a.b``), present and of ``kind``: "number" (≥ 0), "list"
+    (non-empty) or "any"; else a :class:`ConfigError` naming it (``where`` its parent's place)."""
     value = record
     for part in dotted.split("."):
         if not isinstance(value, dict) or part not in value:
             raise ConfigError(f"--peer {path}: no field '{where}{dotted}'; give a file written by "
                               "benchmarks/capql_peer.py --mo-run RUN ... --out FILE")
         value = value[part]
-    if dotted in ("stage", "mo_td3.run", "peer"):
-        return value
-    if dotted in ("mo_td3.seeds", "weights"):
-        if not isinstance(value, list) or not value:
-            raise ConfigError(f"--peer {path}: '{where}{dotted}' must be a non-empty list; got {value!r}")
-        return value
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or value != value or value < 0:
+    if kind == "list" and (not isinstance(value, list) or not value):
+        raise ConfigError(f"--peer {path}: '{where}{dotted}' must be a non-empty list; got {value!r}")
+    if kind == "number" and (not isinstance(value, (int, float)) or isinstance(value, bool) or value != value
+                             or value < 0):
         raise ConfigError(f"--peer {path}: '{where}{dotted}' must be a number ≥ 0; got {value!r}")
     return value
 
@@ -64,8 +63,9 @@ def read_peer(path: str | Path, stages: list[str] | None = None) -> dict:
         raise ConfigError(f"--peer {path}: not JSON ({e})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"--peer {path}: not a comparison (a JSON object with 'capql' and 'mo_td3')")
-    for key in ("stage", "weights", "mo_td3.run", "mo_td3.seeds", *(f"mo_td3.{k}" for k in _FRONT)):
-        _field(data, key, "", path)
+    for key, kind in (("stage", "any"), ("weights", "list"), ("mo_td3.run", "any"), ("mo_td3.seeds", "list"),
+                      *((f"mo_td3.{k}", "number") for k in _FRONT)):
+        _field(data, key, "", path, kind)
     evals = data.get("capql")
     if not isinstance(evals, list) or not evals:
         raise ConfigError(f"--peer {path}: 'capql' must be a non-empty list of the peer's evaluations")
@@ -99,7 +99,7 @@ def peer_rows(peer: dict) -> list[dict]:
     matched = mo.get("at_capql_steps") or [None] * len(peer["capql"])
     rows = []
     for e, m in zip(peer["capql"], matched, strict=True):
-        reach = time_to_hypervolume(curve, e["hypervolume"]) if curve else None
+        reach = time_to_hypervolume(curve, e["hypervolume"])
         together = e["train_seconds"] / reach if reach else None
         rows.append({"peer": e, "mo_td3": m, "seconds_together": reach,
                      "seconds_per_seed": reach / seeds if reach is not None else None,
@@ -121,6 +121,13 @@ def peer_verdict(peer: dict, rows: list[dict] | None = None) -> dict:
             "faster_per_seed": speed["per_seed"]}
 
 
+def compare_peer(path: str | Path, peer: dict) -> dict:
+    """The comparison of :func:`read_peer`'s ``peer`` as ``results.json`` keeps it: its file and
+    stage, :func:`peer_rows` and :func:`peer_verdict`."""
+    rows = peer_rows(peer)
+    return {"file": str(path), "stage": peer["stage"], "verdict": peer_verdict(peer, rows), "rows": rows}
+
+
 def _pair(a: float, b: float, digits: int = 3) -> str:
     return f"{a:.{digits}f} / {b:.{digits}f}"
 
@@ -138,23 +145,22 @@ def _yes(flag: bool | None) -> str:
     return {True: "met", False: "not met", None: "not measured"}[flag]
 
 
-def peer_section(peers: list[tuple[Path, dict]]) -> Section:
-    """The report's section on the peers of ``peers`` (each its file and :func:`read_peer`'s
-    dict): a table per file and the verdict on the issue's two targets."""
+def peer_section(peers: list[tuple[dict, dict]]) -> Section:
+    """The report's section on ``peers`` (each :func:`read_peer`'s dict and its
+    :func:`compare_peer`): a table per file and the verdict on the issue's two targets."""
     section = Section("A peer's multi-objective learner")
-    for i, (path, peer) in enumerate(peers, 1):
+    for i, (peer, comparison) in enumerate(peers, 1):
         name = peer.get("peer") or PEER_NAME
         mo = peer["mo_td3"]
         seeds = len(mo["seeds"])
-        rows = peer_rows(peer)
-        verdict = peer_verdict(peer, rows)
+        rows, verdict = comparison["rows"], comparison["verdict"]
         trained = peer["capql"][-1]["steps"]
         budget = f"{trained:,} environment steps" if trained >= peer["steps_per_seed"] else \
             f"{trained:,} of its planned {peer['steps_per_seed']:,} environment steps (still training)"
         seed = f"seed {peer['seed']}" if isinstance(peer.get("seed"), int) else "one seed"
         section.add(
             f"{name} trained on `morlnav/MO-Stage{peer['stage']}-v0` unchanged, {seed}, {budget} "
-            f"(`{path.name}`, from benchmarks/capql_peer.py). "
+            f"(`{Path(comparison['file']).name}`, from benchmarks/capql_peer.py). "
             f"Each front is scored on this stage's suite: hypervolume and expected utility over "
             f"{len(peer['weights'])} preferences, and the safety-heavy point; against MO-TD3 run "
             f"`{Path(mo['run']).name}` ({seeds} seed{'s' if seeds > 1 else ''} in one program), each kept "
