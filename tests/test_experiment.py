@@ -567,6 +567,50 @@ def test_report_peer_section_against_hand_worked_numbers(report, tmp_path):
            "300 environment steps (still training)" in section
 
 
+def test_report_pools_the_peers_seeds_against_hand_worked_numbers(report, tmp_path):
+    from morlnav.report.experiment_report import write_report
+
+    out, _ = report
+    # Three of the peer's seeds at the budget (200 steps) against one MO-TD3 run, a fourth still training.
+    files = [peer_file(tmp_path / "s3.json"),  # HV / EU 0.5 / 0.8 in 2000 s, safety-heavy 80% / 10%
+             peer_file(tmp_path / "s4.json", seed=4, capql__1__hypervolume=0.4, capql__1__expected_utility=0.7,
+                       capql__1__train_seconds=1000.0, capql__1__safety={"success_rate": 0.6, "collision_rate": 0.3}),
+             peer_file(tmp_path / "s5.json", seed=5, capql__1__hypervolume=0.6, capql__1__expected_utility=0.9,
+                       capql__1__train_seconds=3000.0, capql__1__safety={"success_rate": 0.7, "collision_rate": 0.2}),
+             peer_file(tmp_path / "s6.json", seed=6, capql__1__steps=150)]
+    write_report(out, tmp_path / "rep", episodes=2, peers=files)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    section = md[md.index("## A peer's multi-objective learner"):]
+    # Means 0.5 / 0.8 / 2000 s, sample deviations 0.1 / 0.1 / 1000 s: half-widths t(0.975, 2) = 4.303 times
+    # 0.1 / sqrt(3) = 0.248 and 1000 / sqrt(3) = 2,484. MO-TD3 at 200 steps (0.55 / 0.82) meets the mean
+    # and seeds 3 and 4 (not 5: 0.6); its curve reaches 0.5 at 120 s: 2000 / 120 = 16.7x, 33.3x per seed
+    # (its 2 seeds); seed 4's 0.4 at 80 s (12.5x), seed 5's 0.6 never.
+    assert "| mean of 3 [95% CI] | 2,000 ± 2,484 | 0.500 ± 0.248 / 0.800 ± 0.248 | 70.0% ± 24.8% / 20.0% ± 24.8% " \
+           "| 0.550 / 0.820 | 120 / 60 | 16.7× / 33.3× |" in section
+    assert "| seed 4 | 1,000 | 0.400 / 0.700 | 60.0% / 30.0% | 0.550 / 0.820 | 80 / 40 | 12.5× / 25.0× |" in section
+    assert "| seed 5 | 3,000 | 0.600 / 0.900 | 70.0% / 20.0% | 0.550 / 0.820 | — / — | —× / —× |" in section
+    assert "Over the peer's 3 seeds (3, 4, 5) at 200 steps, against MO-TD3 run `mo-td3-run`: MO-TD3 ≥ the peer's " \
+           "mean in hypervolume and EU at equal steps: **met** (against 2 of 3 seeds alone); ≥ 10× faster to the " \
+           "peer's mean hypervolume: **met** seed for seed (2 of 3 seeds alone), **met** with the seeds' time " \
+           "counted together (2 of 3). Still training, not pooled: `s6.json`." in section
+    (pool,) = json.loads((tmp_path / "rep" / "results.json").read_text())["peers_pooled"]
+    assert pool["verdict"] == {"front_at_equal_steps": True, "faster_together": True, "faster_per_seed": True,
+                               "front_at_equal_steps_seeds_met": 2, "faster_together_seeds_met": 2,
+                               "faster_per_seed_seeds_met": 2, "seeds": 3}
+    assert pool["peer"]["hypervolume"] == pytest.approx({"mean": 0.5, "ci95": 4.302653 * 0.1 / 3 ** 0.5, "n": 3})
+    assert pool["files"] == [str(f) for f in files[:3]] and pool["left_out"] == [str(files[3])]
+    # The peer's mean ahead in EU (0.8 + 0.7 + 0.99 over 3 = 0.83 > 0.82): the front target is not met.
+    ahead = peer_file(tmp_path / "s5b.json", seed=5, capql__1__expected_utility=0.99)
+    write_report(out, tmp_path / "rep2", episodes=2, peers=[files[0], files[1], ahead])
+    (pool,) = json.loads((tmp_path / "rep2" / "results.json").read_text())["peers_pooled"]
+    assert pool["verdict"]["front_at_equal_steps"] is False and pool["verdict"]["front_at_equal_steps_seeds_met"] == 2
+    # One file, or files of different MO-TD3 runs: nothing to pool.
+    other = peer_file(tmp_path / "other.json", mo_td3__run="/elsewhere/mo-td3-other")
+    write_report(out, tmp_path / "rep3", episodes=2, peers=[files[0], other])
+    assert json.loads((tmp_path / "rep3" / "results.json").read_text())["peers_pooled"] == []
+    assert "over its seeds" not in (tmp_path / "rep3" / "report.md").read_text()
+
+
 @pytest.mark.parametrize("change, message", [
     ({"capql__0__hypervolume": None}, "no field 'capql[0].hypervolume'"),
     ({"capql": []}, "'capql' must be a non-empty list"),

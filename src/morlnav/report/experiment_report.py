@@ -63,7 +63,7 @@ from morlnav.report.figures import (
     training_panel,
 )
 from morlnav.report.pareto_figures import front_figure
-from morlnav.report.peer import compare_peer, peer_section, read_peer
+from morlnav.report.peer import compare_peer, peer_section, pool_peers, read_peer
 from morlnav.runs.config import ConfigError
 from morlnav.runs.machine import describe_machine, machine_types, read_machines, this_machine, trained_on
 from morlnav.runs.rundir import EVALUATION, FRONT, MACHINES, PREFERENCE_EVALUATION, TRANSFER
@@ -424,7 +424,8 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     suite table a transfer column (success there and the gap).
 
     ``peers``: comparisons with a peer's multi-objective learner (``benchmarks/capql_peer.py``'s
-    ``--out``, :mod:`morlnav.report.peer`), each a table in the report."""
+    ``--out``, :mod:`morlnav.report.peer`), each a table in the report, and the targets over the
+    peer's seeds where several files compare seeds of the peer with one MO-TD3 run."""
     exp_dir = Path(exp_dir)
     exp = read_experiment(exp_dir)
     check_episodes(episodes)
@@ -437,6 +438,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     for path in peers:  # each checked before anything is evaluated
         peer = read_peer(path, stages)
         compared.append((peer, compare_peer(path, peer)))
+    pooled_peers = pool_peers(compared)
     out = Path(out) if out is not None else exp_dir / "report"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
@@ -490,7 +492,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     if multi:
         sections.append(_multi_section(cells, multi, figures, claims))
     if compared:
-        sections.append(peer_section(compared))
+        sections.append(peer_section(compared, pooled_peers))
 
     title = f"morlnav experiment {exp.name}"
     when = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -503,7 +505,7 @@ def write_report(exp_dir: str | Path, out: str | Path | None = None, *, episodes
     paths.append(write_json({"experiment": exp.name, "episodes": episodes, "machine": report_machine,
                              "findings": found,
                              "pooled_success": pooled, "claims": claims,
-                             "peers": [comparison for _, comparison in compared],
+                             "peers": [comparison for _, comparison in compared], "peers_pooled": pooled_peers,
                              "cells": {c.name: {"algo": c.algo, "stage": c.stage, "preset": c.cfg.preset,
                                                 "episodes": c.done, "env_steps": c.env_steps,
                                                 "wall_minutes": c.wall_minutes, "best": best_windows(c.run, WINDOW),

@@ -8,7 +8,8 @@ same suite and preferences. ``morlnav report EXP --peer FILE`` reads that file (
 and adds the issue's table: at each of the peer's evaluations, both fronts at equal environment
 steps, and how much sooner MO-TD3 reached the peer's hypervolume (:func:`peer_rows`), with the
 verdict on the two targets: MO-TD3 ≥ the peer in hypervolume and EU at equal steps, and ≥ 10×
-faster to the same hypervolume.
+faster to the same hypervolume. Several files of one MO-TD3 run, each a seed of the peer, are
+also pooled (:func:`pool_peers`): the same targets against the peer's mean over its seeds.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from morlnav.evaluate.suite import mean_ci95
 from morlnav.report.document import Section, Table
 from morlnav.runs.config import ConfigError
 
@@ -128,6 +130,61 @@ def compare_peer(path: str | Path, peer: dict) -> dict:
     return {"file": str(path), "stage": peer["stage"], "verdict": peer_verdict(peer, rows), "rows": rows}
 
 
+def _at_budget(peer: dict) -> bool:
+    return peer["capql"][-1]["steps"] >= peer["steps_per_seed"]
+
+
+def pool_peers(peers: list[tuple[dict, dict]]) -> list[dict]:
+    """The targets over the peer's seeds: for each MO-TD3 run (and stage and budget) compared with
+    two or more of the peer's runs that reached the budget (each :func:`read_peer`'s dict and its
+    :func:`compare_peer`), the peer's mean at its budget (hypervolume, EU, safety-heavy point and
+    training seconds, with 95% CIs over its seeds) against MO-TD3 at the same steps, MO-TD3's
+    seconds to the peer's mean hypervolume, and how many of the peer's seeds each target holds
+    against. Files still training are named in ``left_out``, not pooled."""
+    groups: dict[tuple, list[tuple[dict, dict]]] = {}
+    for peer, comparison in peers:
+        groups.setdefault((peer["stage"], peer["mo_td3"]["run"], peer["steps_per_seed"]), []).append(
+            (peer, comparison))
+    pooled = []
+    for (stage, run, budget), members in groups.items():
+        done = [(p, c) for p, c in members if _at_budget(p)]
+        if len(done) < 2:
+            continue
+        last = [c["rows"][-1] for _, c in done]
+        peer_mean = {}
+        for key in ("hypervolume", "expected_utility", "train_seconds"):
+            mean, half, n = mean_ci95([r["peer"][key] for r in last])
+            peer_mean[key] = {"mean": mean, "ci95": half, "n": n}
+        for key in ("success_rate", "collision_rate"):
+            mean, half, n = mean_ci95([r["peer"]["safety"][key] for r in last])
+            peer_mean[f"safety_{key}"] = {"mean": mean, "ci95": half, "n": n}
+        matched = [r["mo_td3"] for r in last if r["mo_td3"] is not None]
+        mo = None if not matched else {k: sum(m[k] for m in matched) / len(matched)
+                                        for k in ("hypervolume", "expected_utility")}
+        curve = max((p["mo_td3"].get("curve", []) for p, _ in done), key=len)
+        seeds = len(done[0][0]["mo_td3"]["seeds"])
+        reach = time_to_hypervolume(curve, peer_mean["hypervolume"]["mean"])
+        together = peer_mean["train_seconds"]["mean"] / reach if reach else None
+        speedup = {"together": together, "per_seed": together * seeds if together else None}
+        verdicts = [c["verdict"] for _, c in done]
+        pooled.append({
+            "stage": stage, "mo_td3_run": run, "steps": budget,
+            "files": [c["file"] for _, c in done], "peer_seeds": [p.get("seed") for p, _ in done], "rows": last,
+            "left_out": [c["file"] for p, c in members if not _at_budget(p)],
+            "peer": peer_mean, "mo_td3": mo,
+            "seconds_together": reach, "seconds_per_seed": None if reach is None else reach / seeds,
+            "speedup_together": speedup["together"], "speedup_per_seed": speedup["per_seed"],
+            "verdict": {
+                "front_at_equal_steps": None if mo is None else (
+                    mo["hypervolume"] >= peer_mean["hypervolume"]["mean"]
+                    and mo["expected_utility"] >= peer_mean["expected_utility"]["mean"]),
+                **{f"faster_{k}": None if v is None else v >= SPEED_TARGET for k, v in speedup.items()},
+                **{f"{k}_seeds_met": sum(v[k] is True for v in verdicts)
+                   for k in ("front_at_equal_steps", "faster_together", "faster_per_seed")},
+                "seeds": len(done)}})
+    return pooled
+
+
 def _pair(a: float, b: float, digits: int = 3) -> str:
     return f"{a:.{digits}f} / {b:.{digits}f}"
 
@@ -145,9 +202,53 @@ def _yes(flag: bool | None) -> str:
     return {True: "met", False: "not met", None: "not measured"}[flag]
 
 
-def peer_section(peers: list[tuple[dict, dict]]) -> Section:
+def _mean(stat: dict, digits: int = 3, percent: bool = False) -> str:
+    if percent:
+        return f"{stat['mean']:.1%}" + ("" if stat["ci95"] is None else f" ± {stat['ci95']:.1%}")
+    return f"{stat['mean']:,.{digits}f}" + ("" if stat["ci95"] is None else f" ± {stat['ci95']:,.{digits}f}")
+
+
+def _pooled_items(pool: dict, name: str, label: str) -> list:
+    """The text and table of one :func:`pool_peers` entry."""
+    v, n = pool["verdict"], pool["verdict"]["seeds"]
+    seeds = ", ".join(str(s) for s in pool["peer_seeds"] if s is not None) or "unnamed"
+    text = (f"Over the peer's {n} seeds ({seeds}) at {pool['steps']:,} steps, against MO-TD3 run "
+            f"`{Path(pool['mo_td3_run']).name}`: MO-TD3 ≥ the peer's mean in hypervolume and EU at equal steps: "
+            f"**{_yes(v['front_at_equal_steps'])}** (against {v['front_at_equal_steps_seeds_met']} of {n} seeds "
+            f"alone); ≥ {SPEED_TARGET:.0f}× faster to the peer's mean hypervolume: **{_yes(v['faster_per_seed'])}** "
+            f"seed for seed ({v['faster_per_seed_seeds_met']} of {n} seeds alone), "
+            f"**{_yes(v['faster_together'])}** with the seeds' time counted together "
+            f"({v['faster_together_seeds_met']} of {n}).")
+    if pool["left_out"]:
+        text += " Still training, not pooled: " + ", ".join(f"`{Path(f).name}`" for f in pool["left_out"]) + "."
+    mo = pool["mo_td3"]
+    mo_text = "—" if mo is None else _pair(mo["hypervolume"], mo["expected_utility"])
+    peer = pool["peer"]
+    rows = []
+    for seed, r in zip(pool["peer_seeds"], pool["rows"], strict=True):
+        e, m = r["peer"], r["mo_td3"]
+        rows.append([f"seed {seed}" if seed is not None else "one seed", f"{e['train_seconds']:,.0f}",
+                     _pair(e["hypervolume"], e["expected_utility"]), _safety(e),
+                     "—" if m is None else _pair(m["hypervolume"], m["expected_utility"]),
+                     f"{_times(r['seconds_together'])} / {_times(r['seconds_per_seed'])}",
+                     f"{_times(r['speedup_together'], 1)}× / {_times(r['speedup_per_seed'], 1)}×"])
+    rows.append([f"mean of {n} [95% CI]", _mean(peer["train_seconds"], 0),
+             f"{_mean(peer['hypervolume'])} / {_mean(peer['expected_utility'])}",
+             f"{_mean(peer['safety_success_rate'], percent=True)} / "
+             f"{_mean(peer['safety_collision_rate'], percent=True)}", mo_text,
+             f"{_times(pool['seconds_together'])} / {_times(pool['seconds_per_seed'])}",
+             f"{_times(pool['speedup_together'], 1)}× / {_times(pool['speedup_per_seed'], 1)}×"])
+    return [text, Table(f"{name} over its seeds against MO-TD3, stage {pool['stage']}",
+                        ["", "peer seconds", "peer HV / EU", "peer safety-heavy success / collisions",
+                         "MO-TD3 HV / EU at equal steps", "MO-TD3 seconds to the peer's mean HV, together / per seed",
+                         "speed-up, together / per seed"],
+                        rows, label=label)]
+
+
+def peer_section(peers: list[tuple[dict, dict]], pooled: list[dict] = ()) -> Section:
     """The report's section on ``peers`` (each :func:`read_peer`'s dict and its
-    :func:`compare_peer`): a table per file and the verdict on the issue's two targets."""
+    :func:`compare_peer`): a table per file and the verdict on the issue's two targets, then
+    those over the peer's seeds (``pooled``, :func:`pool_peers` of ``peers``)."""
     section = Section("A peer's multi-objective learner")
     for i, (peer, comparison) in enumerate(peers, 1):
         name = peer.get("peer") or PEER_NAME
@@ -189,4 +290,7 @@ def peer_section(peers: list[tuple[dict, dict]]) -> Section:
             table_rows, label=f"peer-{peer['stage']}-{i}",
             note=f"MO-TD3 at its budget: {_pair(mo['hypervolume'], mo['expected_utility'])} (HV / EU), "
                  f"safety-heavy {_safety(mo)}."))
+    for j, pool in enumerate(pooled, 1):
+        first = next(p for p, c in peers if c["file"] == pool["files"][0])
+        section.add(*_pooled_items(pool, first.get("peer") or PEER_NAME, f"peer-{pool['stage']}-pooled-{j}"))
     return section
