@@ -253,6 +253,21 @@ def test_resume_refuses_no_run_and_fewer_episodes(run, tmp_path):
     assert res.exit_code == 0 and snapshot(run) == before
 
 
+def test_resume_may_keep_another_number_of_checkpoints_and_nothing_else_changes(run, straight):
+    one_line_error(cli.invoke(app, [*train_args(run, 8, settings={**TINY, "agent.lr": 0.01}), "--resume"]),
+                   "agent.lr")  # a learning setting: refused, as before
+    res = cli.invoke(app, [*train_args(run, 8, settings={**TINY, "train.keep_checkpoints": 1}), "--resume"])
+    assert res.exit_code == 0, res.output
+    assert rows(run) == rows(straight[1])  # the same run as the one that never stopped
+    assert read_config(run).train.keep_checkpoints == 1
+    assert sorted(p.name for p in (run / "checkpoints").glob("ckpt-*.npz")) == ["ckpt-00000008.npz"]
+    assert len(list((run / "policies").iterdir())) == 1
+    res = cli.invoke(app, [*train_args(run, 10), "--resume"])  # and back to 3: the saves from now on are kept
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in (run / "checkpoints").glob("ckpt-*.npz")) == ["ckpt-00000008.npz",
+                                                                                 "ckpt-00000010.npz"]
+
+
 def test_demo_never_replaces_what_it_did_not_make(run, tmp_path):
     mine = tmp_path / "mine"
     mine.mkdir()

@@ -107,6 +107,11 @@ class TrainConfig:
     pareto_episodes: int = setting(20, ge=1)  # suite episodes per preference and seed
 
 
+# Settings a resume may change: how many checkpoints and policy files are kept (the next save
+# prunes to the new count). Everything else changes the run's learning or its logs.
+RESUMABLE_WITH_ANOTHER = ("train.keep_checkpoints",)
+
+
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
     algo: str
@@ -128,9 +133,13 @@ class RunConfig:
                 "train": as_dict(self.train)}
 
     def comparable(self) -> dict[str, Any]:
-        """Everything that must match to resume (the episode count may grow)."""
+        """Everything that must match to resume: all but the episode count (it may grow) and
+        :data:`RESUMABLE_WITH_ANOTHER`, which change what is kept on disk, not what is learnt."""
         d = self.to_dict()
         d.pop("episodes")
+        for dotted in RESUMABLE_WITH_ANOTHER:
+            section, key = dotted.split(".")
+            d[section].pop(key, None)
         return d
 
 
