@@ -39,6 +39,11 @@ continues a stopped training from it (a full budget takes hours of one core)::
     python benchmarks/capql_peer.py --stage B --steps 657000 --every 219000 --save-every 50000 \\
         --out runs/capql/B_seed0.json --resume
 
+Each evaluation records ``train_seconds`` (the wall-clock of CAPQL's training, the figure compared)
+and ``train_cpu_seconds`` (the process's CPU seconds over the same stretches, all its threads):
+CPU seconds well below the wall seconds mean the process did not run all that time (paused, or
+its core shared), and the wall figure overstates CAPQL's cost.
+
 Prints a Markdown table and writes ``--out`` (JSON, the file ``morlnav report EXP --peer FILE``
 makes a table of in the experiment's report: every evaluation of CAPQL's front with
 its steps and training seconds, and MO-TD3's front); ``--out`` is rewritten after each of
@@ -201,6 +206,7 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
     env_id = env_ids(stage)["mo"]
     agent = CAPQL(gym.make(env_id), log=False, seed=seed)
     evals, trained, seconds = [], 0, 0.0
+    cpu = 0.0  # the process's CPU seconds beside the wall seconds: a pause or a shared core shows as a gap
     path = capql_checkpoint(out)
     if resume:
         if not path.exists():
@@ -218,6 +224,7 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
         np.random.set_state(state["numpy_rng"])
         random.setstate(state["python_rng"])
         evals, trained, seconds = state["evals"], state["global_step"], state["train_seconds"]
+        cpu = state.get("train_cpu_seconds")  # None: a checkpoint from before the CPU clock
         print(f"CAPQL resumed at {trained:,} steps, {seconds:,.0f} s of training", flush=True)
         if evals:  # a stop between the checkpoint and the JSON left the JSON one evaluation behind
             write_json({**report_head, "capql": evals}, out)
@@ -230,21 +237,23 @@ def train_capql(stage: str, steps: int, every: int, weights: np.ndarray, episode
         state.update(replay_buffer=agent.replay_buffer, plan=plan, global_step=agent.global_step,
                      num_episodes=agent.num_episodes, torch_rng=torch.get_rng_state(),
                      numpy_rng=np.random.get_state(), python_rng=random.getstate(), evals=evals,
-                     train_seconds=seconds)
+                     train_seconds=seconds, train_cpu_seconds=cpu)
         atomic_write(path, lambda f: torch.save(state, f), durable=True)
 
     while trained < steps:
         next_eval = min((trained // every + 1) * every, steps)
         chunk = min(next_eval, (trained // save_every + 1) * save_every) - trained
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         agent.train(total_timesteps=chunk, eval_env=gym.make(env_id), ref_point=np.zeros(len(OBJECTIVES)),
                     eval_freq=10**12)
         seconds += time.perf_counter() - t0
+        cpu = None if cpu is None else cpu + time.process_time() - c0
         trained += chunk
         if trained == next_eval:
             front = capql_front(agent, stage, weights, episodes)
-            evals.append({"steps": trained, "train_seconds": seconds, **front})
-            print(f"CAPQL {trained:,} steps, {seconds:,.0f} s: hypervolume {front['hypervolume']:.3f}, EU "
+            evals.append({"steps": trained, "train_seconds": seconds, "train_cpu_seconds": cpu, **front})
+            used = "" if cpu is None else f" ({cpu:,.0f} s of CPU)"
+            print(f"CAPQL {trained:,} steps, {seconds:,.0f} s{used}: hypervolume {front['hypervolume']:.3f}, EU "
                   f"{front['expected_utility']:.3f}, safety-heavy success {front['safety']['success_rate']:.2f} "
                   f"collisions {front['safety']['collision_rate']:.2f}", flush=True)
         save()  # before the JSON: the checkpoint is what a resume trusts
