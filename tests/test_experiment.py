@@ -581,24 +581,35 @@ def test_report_pools_the_peers_seeds_against_hand_worked_numbers(report, tmp_pa
     write_report(out, tmp_path / "rep", episodes=2, peers=files)
     md = (tmp_path / "rep" / "report.md").read_text()
     section = md[md.index("## A peer's multi-objective learner"):]
-    # Means 0.5 / 0.8 / 2000 s, sample deviations 0.1 / 0.1 / 1000 s: half-widths t(0.975, 2) = 4.303 times
-    # 0.1 / sqrt(3) = 0.248 and 1000 / sqrt(3) = 2,484. MO-TD3 at 200 steps (0.55 / 0.82) meets the mean
-    # and seeds 3 and 4 (not 5: 0.6); its curve reaches 0.5 at 120 s: 2000 / 120 = 16.7x, 33.3x per seed
-    # (its 2 seeds); seed 4's 0.4 at 80 s (12.5x), seed 5's 0.6 never.
-    assert "| mean of 3 [95% CI] | 2,000 ± 2,484 | 0.500 ± 0.248 / 0.800 ± 0.248 | 70.0% ± 24.8% / 20.0% ± 24.8% " \
+    # At 100 steps all four seeds: 0.2 / 0.6 in 1000 s each, MO-TD3 there 0.25 / 0.62, at 0.2 after 40 s.
+    assert "| 100 | 4 | 1,000 ± 0 | 0.200 ± 0.000 / 0.600 ± 0.000 | 50.0% ± 0.0% / 30.0% ± 0.0% | 0.250 / 0.620 " \
+           "| 40 / 20 | 25.0× / 50.0× |" in section
+    assert "| 150 |" not in section[section.index("over its seeds against MO-TD3"):]  # one seed only: s6
+    # At the budget (200) three: means 0.5 / 0.8 / 2000 s, sample deviations 0.1 / 0.1 / 1000 s, so
+    # half-widths t(0.975, 2) = 4.303 times 0.1 / sqrt(3) = 0.248 and 1000 / sqrt(3) = 2,484. MO-TD3
+    # at 200 steps (0.55 / 0.82) meets the mean and seeds 3 and 4 (not 5: 0.6); its curve reaches 0.5
+    # at 120 s: 2000 / 120 = 16.7x, 33.3x per seed (its 2 seeds); seed 4's 0.4 at 80 s (12.5x), 5's never.
+    assert "| 200 | 3 | 2,000 ± 2,484 | 0.500 ± 0.248 / 0.800 ± 0.248 | 70.0% ± 24.8% / 20.0% ± 24.8% " \
            "| 0.550 / 0.820 | 120 / 60 | 16.7× / 33.3× |" in section
-    assert "| seed 4 | 1,000 | 0.400 / 0.700 | 60.0% / 30.0% | 0.550 / 0.820 | 80 / 40 | 12.5× / 25.0× |" in section
-    assert "| seed 5 | 3,000 | 0.600 / 0.900 | 70.0% / 20.0% | 0.550 / 0.820 | — / — | —× / —× |" in section
-    assert "Over the peer's 3 seeds (3, 4, 5) at 200 steps, against MO-TD3 run `mo-td3-run`: MO-TD3 ≥ the peer's " \
-           "mean in hypervolume and EU at equal steps: **met** (against 2 of 3 seeds alone); ≥ 10× faster to the " \
-           "peer's mean hypervolume: **met** seed for seed (2 of 3 seeds alone), **met** with the seeds' time " \
-           "counted together (2 of 3). Still training, not pooled: `s6.json`." in section
+    assert "Over the peer's 4 runs (seeds 3, 4, 5, 6) against MO-TD3 run `mo-td3-run`: at the budget (200 steps, " \
+           "3 seeds), MO-TD3 ≥ the peer's mean in hypervolume and EU at equal steps: **met** (against 2 of 3 seeds " \
+           "alone); ≥ 10× faster to the peer's mean hypervolume: **met** seed for seed (2 of 3 seeds alone), " \
+           "**met** with the seeds' time counted together (2 of 3). Still training: `s6.json`." in section
     (pool,) = json.loads((tmp_path / "rep" / "results.json").read_text())["peers_pooled"]
-    assert pool["verdict"] == {"front_at_equal_steps": True, "faster_together": True, "faster_per_seed": True,
-                               "front_at_equal_steps_seeds_met": 2, "faster_together_seeds_met": 2,
-                               "faster_per_seed_seeds_met": 2, "seeds": 3}
-    assert pool["peer"]["hypervolume"] == pytest.approx({"mean": 0.5, "ci95": 4.302653 * 0.1 / 3 ** 0.5, "n": 3})
-    assert pool["files"] == [str(f) for f in files[:3]] and pool["left_out"] == [str(files[3])]
+    assert pool["verdict"] == {"steps": 200, "seeds": 3, "front_at_equal_steps": True, "faster_together": True,
+                               "faster_per_seed": True, "front_at_equal_steps_seeds_met": 2,
+                               "faster_together_seeds_met": 2, "faster_per_seed_seeds_met": 2}
+    assert [r["steps"] for r in pool["by_step"]] == [100, 200] and [r["seeds"] for r in pool["by_step"]] == [4, 3]
+    assert pool["by_step"][1]["peer"]["hypervolume"] == pytest.approx(
+        {"mean": 0.5, "ci95": 4.302653 * 0.1 / 3 ** 0.5, "n": 3})
+    assert pool["files"] == [str(f) for f in files] and pool["left_out"] == [str(files[3])]
+    # Two seeds, neither at the budget: their steps pooled, no verdict yet.
+    seven = peer_file(tmp_path / "s7.json", seed=7, capql__1__steps=150)
+    write_report(out, tmp_path / "rep4", episodes=2, peers=[files[3], seven])
+    (pool,) = json.loads((tmp_path / "rep4" / "results.json").read_text())["peers_pooled"]
+    assert pool["verdict"] is None and [r["steps"] for r in pool["by_step"]] == [100, 150]
+    assert "fewer than two have reached the budget (200 steps), so there is no verdict yet. Still training: " \
+           "`s6.json`, `s7.json`." in (tmp_path / "rep4" / "report.md").read_text()
     # The peer's mean ahead in EU (0.8 + 0.7 + 0.99 over 3 = 0.83 > 0.82): the front target is not met.
     ahead = peer_file(tmp_path / "s5b.json", seed=5, capql__1__expected_utility=0.99)
     write_report(out, tmp_path / "rep2", episodes=2, peers=[files[0], files[1], ahead])

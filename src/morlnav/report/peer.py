@@ -9,7 +9,8 @@ and adds the issue's table: at each of the peer's evaluations, both fronts at eq
 steps, and how much sooner MO-TD3 reached the peer's hypervolume (:func:`peer_rows`), with the
 verdict on the two targets: MO-TD3 ≥ the peer in hypervolume and EU at equal steps, and ≥ 10×
 faster to the same hypervolume. Several files of one MO-TD3 run, each a seed of the peer, are
-also pooled (:func:`pool_peers`): the same targets against the peer's mean over its seeds.
+also pooled (:func:`pool_peers`): the peer's mean over its seeds at each step, and the same
+targets against it at the budget.
 """
 
 from __future__ import annotations
@@ -134,54 +135,69 @@ def _at_budget(peer: dict) -> bool:
     return peer["capql"][-1]["steps"] >= peer["steps_per_seed"]
 
 
+def _pooled(rows: list[dict], curve: list[dict], seeds: int) -> dict:
+    """:func:`peer_rows` rows of one step, one per peer seed, pooled: the peer's mean (with its 95%
+    CI over the seeds), MO-TD3 there, its seconds to the peer's mean hypervolume, the speed-ups."""
+    peer = {}
+    for key in ("hypervolume", "expected_utility", "train_seconds"):
+        mean, half, n = mean_ci95([r["peer"][key] for r in rows])
+        peer[key] = {"mean": mean, "ci95": half, "n": n}
+    for key in ("success_rate", "collision_rate"):
+        mean, half, n = mean_ci95([r["peer"]["safety"][key] for r in rows])
+        peer[f"safety_{key}"] = {"mean": mean, "ci95": half, "n": n}
+    matched = [r["mo_td3"] for r in rows if r["mo_td3"] is not None]
+    mo = None if not matched else {k: sum(m[k] for m in matched) / len(matched)
+                                    for k in ("hypervolume", "expected_utility")}
+    reach = time_to_hypervolume(curve, peer["hypervolume"]["mean"])
+    together = peer["train_seconds"]["mean"] / reach if reach else None
+    return {"steps": rows[0]["peer"]["steps"], "seeds": len(rows), "peer": peer, "mo_td3": mo,
+            "seconds_together": reach, "seconds_per_seed": None if reach is None else reach / seeds,
+            "speedup_together": together, "speedup_per_seed": together * seeds if together else None}
+
+
 def pool_peers(peers: list[tuple[dict, dict]]) -> list[dict]:
-    """The targets over the peer's seeds: for each MO-TD3 run (and stage and budget) compared with
-    two or more of the peer's runs that reached the budget (each :func:`read_peer`'s dict and its
-    :func:`compare_peer`), the peer's mean at its budget (hypervolume, EU, safety-heavy point and
-    training seconds, with 95% CIs over its seeds) against MO-TD3 at the same steps, MO-TD3's
-    seconds to the peer's mean hypervolume, and how many of the peer's seeds each target holds
-    against. Files still training are named in ``left_out``, not pooled."""
+    """The peer's seeds pooled: for each MO-TD3 run (and stage and budget) compared with two or more
+    of the peer's runs (each :func:`read_peer`'s dict and its :func:`compare_peer`), at every step
+    that two or more of them were evaluated at (``by_step``), the peer's mean (hypervolume, EU,
+    safety-heavy point, training seconds, with 95% CIs over its seeds) against MO-TD3 at the same
+    steps and MO-TD3's seconds to the peer's mean hypervolume; and, once two or more reached the
+    budget, the targets there (``verdict``) with how many of the peer's seeds each holds against
+    alone. ``left_out``: the files still training (None ``verdict`` while fewer than two are done)."""
     groups: dict[tuple, list[tuple[dict, dict]]] = {}
     for peer, comparison in peers:
         groups.setdefault((peer["stage"], peer["mo_td3"]["run"], peer["steps_per_seed"]), []).append(
             (peer, comparison))
     pooled = []
     for (stage, run, budget), members in groups.items():
-        done = [(p, c) for p, c in members if _at_budget(p)]
-        if len(done) < 2:
+        if len(members) < 2:
             continue
-        last = [c["rows"][-1] for _, c in done]
-        peer_mean = {}
-        for key in ("hypervolume", "expected_utility", "train_seconds"):
-            mean, half, n = mean_ci95([r["peer"][key] for r in last])
-            peer_mean[key] = {"mean": mean, "ci95": half, "n": n}
-        for key in ("success_rate", "collision_rate"):
-            mean, half, n = mean_ci95([r["peer"]["safety"][key] for r in last])
-            peer_mean[f"safety_{key}"] = {"mean": mean, "ci95": half, "n": n}
-        matched = [r["mo_td3"] for r in last if r["mo_td3"] is not None]
-        mo = None if not matched else {k: sum(m[k] for m in matched) / len(matched)
-                                        for k in ("hypervolume", "expected_utility")}
-        curve = max((p["mo_td3"].get("curve", []) for p, _ in done), key=len)
-        seeds = len(done[0][0]["mo_td3"]["seeds"])
-        reach = time_to_hypervolume(curve, peer_mean["hypervolume"]["mean"])
-        together = peer_mean["train_seconds"]["mean"] / reach if reach else None
-        speedup = {"together": together, "per_seed": together * seeds if together else None}
-        verdicts = [c["verdict"] for _, c in done]
-        pooled.append({
-            "stage": stage, "mo_td3_run": run, "steps": budget,
-            "files": [c["file"] for _, c in done], "peer_seeds": [p.get("seed") for p, _ in done], "rows": last,
-            "left_out": [c["file"] for p, c in members if not _at_budget(p)],
-            "peer": peer_mean, "mo_td3": mo,
-            "seconds_together": reach, "seconds_per_seed": None if reach is None else reach / seeds,
-            "speedup_together": speedup["together"], "speedup_per_seed": speedup["per_seed"],
-            "verdict": {
+        curve = max((p["mo_td3"].get("curve", []) for p, _ in members), key=len)
+        seeds = len(members[0][0]["mo_td3"]["seeds"])
+        by_step = []
+        for step in sorted({e["steps"] for p, _ in members for e in p["capql"]}):
+            at = [r for _, c in members for r in c["rows"] if r["peer"]["steps"] == step]
+            if len(at) >= 2:
+                by_step.append(_pooled(at, curve, seeds))
+        if not by_step:
+            continue
+        done = [c for p, c in members if _at_budget(p)]
+        verdict = None
+        if len(done) >= 2:
+            last = _pooled([c["rows"][-1] for c in done], curve, seeds)
+            mo, peer = last["mo_td3"], last["peer"]
+            verdict = {
+                "steps": last["steps"], "seeds": len(done),
                 "front_at_equal_steps": None if mo is None else (
-                    mo["hypervolume"] >= peer_mean["hypervolume"]["mean"]
-                    and mo["expected_utility"] >= peer_mean["expected_utility"]["mean"]),
-                **{f"faster_{k}": None if v is None else v >= SPEED_TARGET for k, v in speedup.items()},
-                **{f"{k}_seeds_met": sum(v[k] is True for v in verdicts)
-                   for k in ("front_at_equal_steps", "faster_together", "faster_per_seed")},
-                "seeds": len(done)}})
+                    mo["hypervolume"] >= peer["hypervolume"]["mean"]
+                    and mo["expected_utility"] >= peer["expected_utility"]["mean"]),
+                **{f"faster_{k}": None if last[f"speedup_{k}"] is None else last[f"speedup_{k}"] >= SPEED_TARGET
+                   for k in ("together", "per_seed")},
+                **{f"{k}_seeds_met": sum(c["verdict"][k] is True for c in done)
+                   for k in ("front_at_equal_steps", "faster_together", "faster_per_seed")}}
+        pooled.append({"stage": stage, "mo_td3_run": run, "budget": budget,
+                       "files": [c["file"] for _, c in members], "peer_seeds": [p.get("seed") for p, _ in members],
+                       "left_out": [c["file"] for p, c in members if not _at_budget(p)],
+                       "by_step": by_step, "verdict": verdict})
     return pooled
 
 
@@ -210,39 +226,38 @@ def _mean(stat: dict, digits: int = 3, percent: bool = False) -> str:
 
 def _pooled_items(pool: dict, name: str, label: str) -> list:
     """The text and table of one :func:`pool_peers` entry."""
-    v, n = pool["verdict"], pool["verdict"]["seeds"]
+    n = len(pool["files"])
     seeds = ", ".join(str(s) for s in pool["peer_seeds"] if s is not None) or "unnamed"
-    text = (f"Over the peer's {n} seeds ({seeds}) at {pool['steps']:,} steps, against MO-TD3 run "
-            f"`{Path(pool['mo_td3_run']).name}`: MO-TD3 ≥ the peer's mean in hypervolume and EU at equal steps: "
-            f"**{_yes(v['front_at_equal_steps'])}** (against {v['front_at_equal_steps_seeds_met']} of {n} seeds "
-            f"alone); ≥ {SPEED_TARGET:.0f}× faster to the peer's mean hypervolume: **{_yes(v['faster_per_seed'])}** "
-            f"seed for seed ({v['faster_per_seed_seeds_met']} of {n} seeds alone), "
-            f"**{_yes(v['faster_together'])}** with the seeds' time counted together "
-            f"({v['faster_together_seeds_met']} of {n}).")
+    text = f"Over the peer's {n} runs (seeds {seeds}) against MO-TD3 run `{Path(pool['mo_td3_run']).name}`: "
+    v = pool["verdict"]
+    if v is None:
+        text += f"fewer than two have reached the budget ({pool['budget']:,} steps), so there is no verdict yet."
+    else:
+        k = v["seeds"]
+        text += (f"at the budget ({v['steps']:,} steps, {k} seeds), MO-TD3 ≥ the peer's mean in hypervolume and EU "
+                 f"at equal steps: **{_yes(v['front_at_equal_steps'])}** (against "
+                 f"{v['front_at_equal_steps_seeds_met']} of {k} seeds alone); ≥ {SPEED_TARGET:.0f}× faster to the "
+                 f"peer's mean hypervolume: **{_yes(v['faster_per_seed'])}** seed for seed "
+                 f"({v['faster_per_seed_seeds_met']} of {k} seeds alone), **{_yes(v['faster_together'])}** with "
+                 f"the seeds' time counted together ({v['faster_together_seeds_met']} of {k}).")
     if pool["left_out"]:
-        text += " Still training, not pooled: " + ", ".join(f"`{Path(f).name}`" for f in pool["left_out"]) + "."
-    mo = pool["mo_td3"]
-    mo_text = "—" if mo is None else _pair(mo["hypervolume"], mo["expected_utility"])
-    peer = pool["peer"]
+        text += " Still training: " + ", ".join(f"`{Path(f).name}`" for f in pool["left_out"]) + "."
     rows = []
-    for seed, r in zip(pool["peer_seeds"], pool["rows"], strict=True):
-        e, m = r["peer"], r["mo_td3"]
-        rows.append([f"seed {seed}" if seed is not None else "one seed", f"{e['train_seconds']:,.0f}",
-                     _pair(e["hypervolume"], e["expected_utility"]), _safety(e),
-                     "—" if m is None else _pair(m["hypervolume"], m["expected_utility"]),
+    for r in pool["by_step"]:
+        peer, mo = r["peer"], r["mo_td3"]
+        rows.append([f"{r['steps']:,}", str(r["seeds"]), _mean(peer["train_seconds"], 0),
+                     f"{_mean(peer['hypervolume'])} / {_mean(peer['expected_utility'])}",
+                     f"{_mean(peer['safety_success_rate'], percent=True)} / "
+                     f"{_mean(peer['safety_collision_rate'], percent=True)}",
+                     "—" if mo is None else _pair(mo["hypervolume"], mo["expected_utility"]),
                      f"{_times(r['seconds_together'])} / {_times(r['seconds_per_seed'])}",
                      f"{_times(r['speedup_together'], 1)}× / {_times(r['speedup_per_seed'], 1)}×"])
-    rows.append([f"mean of {n} [95% CI]", _mean(peer["train_seconds"], 0),
-             f"{_mean(peer['hypervolume'])} / {_mean(peer['expected_utility'])}",
-             f"{_mean(peer['safety_success_rate'], percent=True)} / "
-             f"{_mean(peer['safety_collision_rate'], percent=True)}", mo_text,
-             f"{_times(pool['seconds_together'])} / {_times(pool['seconds_per_seed'])}",
-             f"{_times(pool['speedup_together'], 1)}× / {_times(pool['speedup_per_seed'], 1)}×"])
     return [text, Table(f"{name} over its seeds against MO-TD3, stage {pool['stage']}",
-                        ["", "peer seconds", "peer HV / EU", "peer safety-heavy success / collisions",
-                         "MO-TD3 HV / EU at equal steps", "MO-TD3 seconds to the peer's mean HV, together / per seed",
-                         "speed-up, together / per seed"],
-                        rows, label=label)]
+                        ["peer at steps", "peer seeds", "peer seconds", "peer HV / EU",
+                         "peer safety-heavy success / collisions", "MO-TD3 HV / EU at equal steps",
+                         "MO-TD3 seconds to the peer's mean HV, together / per seed", "speed-up, together / per seed"],
+                        rows, label=label, note="The peer's figures: the mean over its seeds evaluated at those "
+                                                "steps ± the 95% CI's half-width.")]
 
 
 def peer_section(peers: list[tuple[dict, dict]], pooled: list[dict] = ()) -> Section:
