@@ -115,13 +115,18 @@ def peer_verdict(peer: dict, rows: list[dict] | None = None) -> dict:
     peer in hypervolume and EU, and ≥ 10× faster to the peer's hypervolume (per seed and with
     the seeds' time together). None where the file cannot tell (no MO-TD3 curve)."""
     last = (rows or peer_rows(peer))[-1]
-    e, m = last["peer"], last["mo_td3"]
-    front = None if m is None else (m["hypervolume"] >= e["hypervolume"]
-                                    and m["expected_utility"] >= e["expected_utility"])
-    speed = {k: (None if last[f"speedup_{k}"] is None else last[f"speedup_{k}"] >= SPEED_TARGET)
-             for k in ("together", "per_seed")}
-    return {"steps": e["steps"], "front_at_equal_steps": front, "faster_together": speed["together"],
-            "faster_per_seed": speed["per_seed"]}
+    e = last["peer"]
+    return {"steps": e["steps"], **_targets(last, e["hypervolume"], e["expected_utility"])}
+
+
+def _targets(row: dict, hypervolume: float, expected_utility: float) -> dict:
+    """The two targets for ``row`` (MO-TD3's front there and the speed-ups) against the peer's
+    ``hypervolume`` and ``expected_utility``; None where MO-TD3's side is not measured."""
+    m = row["mo_td3"]
+    front = None if m is None else (m["hypervolume"] >= hypervolume and m["expected_utility"] >= expected_utility)
+    return {"front_at_equal_steps": front,
+            **{f"faster_{k}": None if row[f"speedup_{k}"] is None else row[f"speedup_{k}"] >= SPEED_TARGET
+               for k in ("together", "per_seed")}}
 
 
 def compare_peer(path: str | Path, peer: dict) -> dict:
@@ -184,14 +189,9 @@ def pool_peers(peers: list[tuple[dict, dict]]) -> list[dict]:
         verdict = None
         if len(done) >= 2:
             last = _pooled([c["rows"][-1] for c in done], curve, seeds)
-            mo, peer = last["mo_td3"], last["peer"]
             verdict = {
                 "steps": last["steps"], "seeds": len(done),
-                "front_at_equal_steps": None if mo is None else (
-                    mo["hypervolume"] >= peer["hypervolume"]["mean"]
-                    and mo["expected_utility"] >= peer["expected_utility"]["mean"]),
-                **{f"faster_{k}": None if last[f"speedup_{k}"] is None else last[f"speedup_{k}"] >= SPEED_TARGET
-                   for k in ("together", "per_seed")},
+                **_targets(last, last["peer"]["hypervolume"]["mean"], last["peer"]["expected_utility"]["mean"]),
                 **{f"{k}_seeds_met": sum(c["verdict"][k] is True for c in done)
                    for k in ("front_at_equal_steps", "faster_together", "faster_per_seed")}}
         pooled.append({"stage": stage, "mo_td3_run": run, "budget": budget,
@@ -212,6 +212,12 @@ def _safety(point: dict) -> str:
 
 def _times(x: float | None, digits: int = 0) -> str:
     return "—" if x is None else f"{x:,.{digits}f}"
+
+
+def _speed_cells(row: dict) -> list[str]:
+    """A row's MO-TD3 seconds to the peer's hypervolume and its speed-ups, as two table cells."""
+    return [f"{_times(row['seconds_together'])} / {_times(row['seconds_per_seed'])}",
+            f"{_times(row['speedup_together'], 1)}× / {_times(row['speedup_per_seed'], 1)}×"]
 
 
 def _yes(flag: bool | None) -> str:
@@ -250,8 +256,7 @@ def _pooled_items(pool: dict, name: str, label: str) -> list:
                      f"{_mean(peer['safety_success_rate'], percent=True)} / "
                      f"{_mean(peer['safety_collision_rate'], percent=True)}",
                      "—" if mo is None else _pair(mo["hypervolume"], mo["expected_utility"]),
-                     f"{_times(r['seconds_together'])} / {_times(r['seconds_per_seed'])}",
-                     f"{_times(r['speedup_together'], 1)}× / {_times(r['speedup_per_seed'], 1)}×"])
+                     *_speed_cells(r)])
     return [text, Table(f"{name} over its seeds against MO-TD3, stage {pool['stage']}",
                         ["peer at steps", "peer seeds", "peer seconds", "peer HV / EU",
                          "peer safety-heavy success / collisions", "MO-TD3 HV / EU at equal steps",
@@ -295,8 +300,7 @@ def peer_section(peers: list[tuple[dict, dict]], pooled: list[dict] = ()) -> Sec
                 "—" if m is None else f"{m['episode']} ({m['steps_per_seed']:,.0f})",
                 "—" if m is None else _pair(m["hypervolume"], m["expected_utility"]),
                 "—" if m is None else _safety(m),
-                f"{_times(r['seconds_together'])} / {_times(r['seconds_per_seed'])}",
-                f"{_times(r['speedup_together'], 1)}× / {_times(r['speedup_per_seed'], 1)}×"])
+                *_speed_cells(r)])
         section.add(Table(
             f"{name} against MO-TD3, stage {peer['stage']}",
             ["peer at steps", "peer seconds", "peer HV / EU", "peer safety-heavy success / collisions",
